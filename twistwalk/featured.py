@@ -3,10 +3,12 @@
 The implicit twisting law with the contact-feasible projection is the one setting that
 walks the paper's pushed scenario at h = 5e-4, 1e-3 and 2e-3 s with little chattering; the
 stance ankle's gains adapted to its acceleration authority and h = 2e-4 s make every joint
-settle to |e1| <= 1e-3 rad and |e2| <= 1e-2 rad/s after every impact (measured:
-docs/walking-laws.md). ``ScenarioOptions()`` keeps the paper's controller (boundary layer
-0.1, no projection, the rules' gains, h = 1e-3 s) as its default. This module imports
-nothing, so that the command line can read it without loading the toolkit.
+settle to |e1| <= 1e-3 rad and |e2| <= 1e-2 rad/s after every impact; the balance
+barrier (capture point kept within 2 cm of the reference's) makes it walk from an
+initial error (measured: docs/walking-laws.md). ``ScenarioOptions()`` keeps the
+paper's controller (boundary layer 0.1, no projection, the rules' gains, h = 1e-3 s)
+as its default. This module imports nothing, so that the command line can read it
+without loading the toolkit.
 """
 
 __all__ = ["FEATURED"]
@@ -19,4 +21,5 @@ FEATURED: dict[str, object] = {
     "contact_feasible": True,
     "authority_gains": True,
     "dt_s": 2e-4,
+    "dcm_barrier": True,
 }

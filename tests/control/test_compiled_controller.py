@@ -254,3 +254,41 @@ def test_compiled_equals_python_with_per_joint_gains(biped, reference):
     # the failing case: the scalar gains in the compiled controller differ far above TOL
     scalar = _controller(CompiledWalkingController, biped, reference, opts, tuning)
     assert float(np.max(np.abs(np.array(rec.torques) - _replay(scalar, rec, frames)))) > 1e3 * TOL
+
+
+def _barrier_walk(biped, reference, opts, barrier):
+    """The Python controller with the balance barrier in the closed loop (as :func:`_walk`)."""
+    from twistwalk.pipeline.scenario import dcm_barrier
+
+    tuning = tune_for_scenario(biped, reference, opts)
+    bar = dcm_barrier(biped, reference, opts) if barrier is None else barrier
+    py = _controller(WalkingController, biped, reference, opts, tuning, dcm_barrier=bar)
+    rec = _Recorder(py)
+    q0 = reference.q[0] + opts.initial_error_rad * initial_error_direction(
+        biped, reference, opts.initial_error_rad
+    )
+    q9, v9 = biped.stance_to_floating(q0, reference.v[0], reference.stance)
+    sim = Simulator(biped, dt_s=opts.dt_s, friction_coefficient=opts.friction_coefficient)
+    push = ExternalForce("torso", tuple(opts.push_force_N), opts.push_start_s, opts.push_duration_s)
+    res = sim.run(q9, v9, (opts.steps + 1) * reference.step_time_s, rec, [push])
+    return tuning, bar, py, rec, sim.contact_frames, res
+
+
+@pytest.mark.parametrize("qp", ["compiled", "daqp"])
+def test_compiled_equals_python_with_the_balance_barrier(biped, reference, qp):
+    """The balance barrier on, from an initial error of 0.05 rad (push included): the rows
+    bind in the first step, and the two controllers agree call by call."""
+    opts = ScenarioOptions(law="implicit", contact_feasible=True, dcm_barrier=True,
+                           initial_error_rad=0.05, steps=3)  # fmt: skip
+    tuning, bar, py, rec, frames, res = _barrier_walk(biped, reference, opts, None)
+    assert not res.fell and py.steps >= 3
+    ctl = _controller(CompiledWalkingController, biped, reference, opts, tuning, qp=qp,
+                      dcm_barrier=bar)  # fmt: skip
+    tau = _replay(ctl, rec, frames)
+    py_log = py.log()
+    worst = _compare(py_log, ctl.log(), np.array(rec.torques), tau, biped.torque_limit_Nm[0])
+    assert max(worst.values()) <= TOL, worst
+    assert np.count_nonzero(py_log.projection_status == ProjectionStatus.PROJECTED) > 100
+    # the failing case: the same inputs without the barrier give other torques
+    plain = _controller(CompiledWalkingController, biped, reference, opts, tuning, qp=qp)
+    assert float(np.max(np.abs(np.array(rec.torques) - _replay(plain, rec, frames)))) > 1.0

@@ -50,9 +50,15 @@ from twistwalk.control._kernels.packed import (
     pack_model,
     pack_state,
 )
-from twistwalk.control._kernels.walking import IMPACT, NEEDS_PROJECTION, SCUFF_START
+from twistwalk.control._kernels.walking import (
+    IMPACT,
+    N_SET_ROWS,
+    NEEDS_PROJECTION,
+    SCUFF_START,
+)
 from twistwalk.control.feasible import (
     CONTACT_ROWS,
+    DCM_ROWS,
     FeasibleSet,
     ProjectionStatus,
     _solve,
@@ -80,6 +86,8 @@ __all__ = [
 QP_SOLVERS = ("compiled", "daqp")
 _CORNERS = ("left_heel", "left_toe", "right_heel", "right_toe")
 _CHECK_TOL = 1e-10
+#: Rows of the feasible set with the balance barrier's two (the kernel's buffers).
+_ROWS_MAX = N_SET_ROWS + len(DCM_ROWS)
 #: Violation tolerance of the compiled QP (normalised rows, the acceleration scaled by sqrt(w)).
 QP_TOL = 1e-9
 
@@ -147,7 +155,7 @@ def planar_chain(mdl: pin.Model, points: tuple[str, ...]) -> PlanarChain:
 
 
 def _scratch() -> np.ndarray:
-    return np.zeros((48, 9))
+    return np.zeros((60, 9))
 
 
 def check_chain(mdl: pin.Model, chain: PlanarChain, points: tuple[str, ...], seed: int) -> None:
@@ -236,6 +244,7 @@ def build_ctl_model(ctl: WalkingController, compiled_qp: bool = True) -> CtlMode
     )
     c_rows = np.array([-(lim.min_normal_force_N if lim is not None else 0.0), 0, 0, 0, 0.0])
     ref = ctl.reference
+    bar = ctl.dcm_barrier
     return CtlModel(
         floating=floating,
         stance_left=stance["left"],
@@ -272,6 +281,10 @@ def build_ctl_model(ctl: WalkingController, compiled_qp: bool = True) -> CtlMode
         heel_x_m=biped.heel_x_m,
         sole_depth_m=biped.sole_depth_m,
         gravity_m_s2=GRAVITY_M_S2,
+        dcm=bar is not None,
+        dcm_omega_1_s=bar.omega_1_s if bar is not None else 1.0,
+        dcm_band_m=bar.band_m if bar is not None else 1.0,
+        dcm_rate_1_s=bar.rate_1_s if bar is not None else 1.0,
     )
 
 
@@ -280,9 +293,9 @@ def _new_state(ctl: WalkingController) -> CtlState:
     flags[Flag.STANCE] = SIDES.index(ctl.stance)
     return CtlState(
         t_impact=np.array([ctl.t_impact_s]), flags=flags, D=np.zeros((6, 6)), C=np.zeros(6),
-        G=np.zeros(6), set_G=np.zeros((17, 6)), set_h=np.zeros(17), a_cmd=np.zeros(6),
-        tau=np.zeros(6), row=np.zeros(N_COLS), scratch=_scratch(), qp_a=np.zeros(6),
-        qp_work=np.zeros((17 + 5 + 6 + 2, 17)),
+        G=np.zeros(6), set_G=np.zeros((_ROWS_MAX, 6)), set_h=np.zeros(_ROWS_MAX),
+        a_cmd=np.zeros(6), tau=np.zeros(6), row=np.zeros(N_COLS), scratch=_scratch(),
+        qp_a=np.zeros(6), qp_work=np.zeros((_ROWS_MAX + 5 + 6 + 2, _ROWS_MAX)),
     )  # fmt: skip
 
 
@@ -380,24 +393,39 @@ class CompiledWalkingController(WalkingController):
         return self._st.tau.copy()
 
     def _project_call(self, k: int) -> None:
-        """Solve the projection QP for the kernel's set and command; finish the call."""
+        """Solve the projection QP for the kernel's set and command; finish the call.
+
+        As the Python controller: DAQP on the call's rows; an empty set with the
+        balance barrier's rows is projected without them (BALANCE_RELAXED); an
+        empty contact-feasible set takes the Python least-violation path.
+        """
         st = self._st
         a_cmd = st.a_cmd.copy()
-        a, flag = _solve(self._H, -self._w2 * a_cmd, st.set_G, st.set_h)
+        m = int(st.flags[Flag.SET_ROWS])
+        a, flag = _solve(self._H, -self._w2 * a_cmd, st.set_G[:m], st.set_h[:m])
+        relaxed = flag != 1 and m > N_SET_ROWS  # no projection with the barrier's rows
+        if relaxed:
+            m = N_SET_ROWS
         if flag == 1:
             status = ProjectionStatus.PROJECTED
-        elif flag == -1:  # empty set: the Python least-violation path, as the reference
-            fset = FeasibleSet(st.set_G.copy(), st.set_h.copy(), self._names(), len(CONTACT_ROWS))
+        elif flag == -1 or relaxed:  # the Python path, as the reference
+            fset = FeasibleSet(st.set_G[:m].copy(), st.set_h[:m].copy(), self._names(m),
+                               len(CONTACT_ROWS))  # fmt: skip
             out = project_acceleration(fset, a_cmd, self.projector.weights)  # type: ignore[union-attr]
             status, a = ProjectionStatus(out.status), np.asarray(out.acceleration)
         else:
             status = ProjectionStatus.SOLVER_FAILED
         ad = st.row[N_SCALAR_AD : N_SCALAR_AD + 6]
+        u_law = st.row[N_SCALAR_U : N_SCALAR_U + 6].copy()
         if status == ProjectionStatus.INFEASIBLE:
             self.infeasible_count += 1
-        if status == ProjectionStatus.SOLVER_FAILED:
-            u, changed = st.row[N_SCALAR_U : N_SCALAR_U + 6].copy(), False
+        if relaxed and status == ProjectionStatus.UNCHANGED:
+            u, changed, status = u_law, False, ProjectionStatus.BALANCE_RELAXED
+        elif status in (ProjectionStatus.SOLVER_FAILED, ProjectionStatus.UNCHANGED):
+            u, changed = u_law, False
         else:
+            if relaxed and status == ProjectionStatus.PROJECTED:
+                status = ProjectionStatus.BALANCE_RELAXED
             self.zmp_bounded += 1
             u, changed = np.asarray(a, dtype=float) - ad, True
         args = (self._mf, self._mi, self._sf, self._flags, np.ascontiguousarray(u), changed,
@@ -407,10 +435,10 @@ class CompiledWalkingController(WalkingController):
             self._finish = _entry(controller_finish_packed, args)
 
     @staticmethod
-    def _names() -> tuple[str, ...]:
+    def _names(m: int = N_SET_ROWS) -> tuple[str, ...]:
         from twistwalk.control.feasible import _TORQUE_ROWS
 
-        return CONTACT_ROWS + _TORQUE_ROWS
+        return (CONTACT_ROWS + _TORQUE_ROWS + DCM_ROWS)[:m]
 
     @property
     def in_impact_phase(self) -> bool:

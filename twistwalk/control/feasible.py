@@ -71,6 +71,26 @@ must hold for every such ``F``: ``α·ρ(a) + max_F α·P F <= c`` (``P`` = ``K`
 ``-E``), and the max over the box is ``Σ_j |(α P)_j| B_j``: the exact robust counterpart, which only
 lowers the right-hand side. The torque rows do not depend on ``F``.
 
+Balance barrier (optional)
+--------------------------
+:class:`DcmBarrier` adds two rows that keep the divergent component of motion
+(capture point) ``ξ = x_c + ẋ_c / ω`` of the centre of mass near the reference's
+``ξ^d`` (``x_c`` horizontal, ``ω = sqrt(g / z_c)``): with ``e = ξ - ξ^d``, the rows
+``ė <= k (β - e)`` and ``-ė <= k (β + e)`` (a control barrier function of the band
+``|e| <= β``: inside it the error may grow at most at ``k`` times its distance to
+the edge; outside it must shrink at least at ``k`` times its distance). ``ė =
+ẋ_c + ẍ_c / ω - ξ̇^d`` is affine in ``a`` since ``m ẍ_c = F_x = ρ_0,x + R_0 a``:
+``R_0 a <= m ω (k (β - e) - ẋ_c + ξ̇^d) - ρ_0,x`` and the mirror row (newtons, as
+the contact rows; :func:`dcm_barrier_rows`). They are not made robust to the push.
+Like the other rows they assume the flat stance foot at rest; the walking controller
+leaves them out during a landing's resolution and while the stance foot's corners
+move (:class:`twistwalk.control.walking.WalkingController`).
+The rows bind only when the joints' errors would move the centre of mass faster
+than the stance foot can carry: the projection then lets the other joints converge
+no faster than the balance allows. When they cannot be met together with the
+contact and torque rows (no projection onto the set with them) they are dropped for
+that call (status ``BALANCE_RELAXED``), so the barrier never makes a feasible command infeasible.
+
 Projection
 ----------
 ``a' = argmin Σ_i w_i (a_i - a_cmd,i)^2`` over the set (:func:`project_acceleration`).
@@ -125,6 +145,9 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CONTACT_ROWS",
+    "DCM_ROWS",
+    "DEFAULT_DCM_BAND_M",
+    "DEFAULT_DCM_RATE_1_S",
     "DEFAULT_MIN_NORMAL_FORCE_N",
     "DEFAULT_WEIGHTS",
     "DEFAULT_ZMP_MARGIN_M",
@@ -132,11 +155,15 @@ __all__ = [
     "PUSH_MODELS",
     "ContactAffineMap",
     "ContactLimits",
+    "DcmBarrier",
     "FeasibleProjector",
     "FeasibleSet",
     "Projection",
     "ProjectionStatus",
+    "com_x_state",
     "contact_affine_map",
+    "dcm_barrier_rows",
+    "dcm_omega_1_s",
     "feasible_set",
     "project_acceleration",
 ]
@@ -154,6 +181,16 @@ CONTACT_ROWS = ("normal_force", "zmp_toe", "zmp_heel", "friction_forward", "fric
 _TORQUE_ROWS = tuple(f"torque_max_{j}" for j in STANCE_JOINTS) + tuple(
     f"torque_min_{j}" for j in STANCE_JOINTS
 )
+#: Names of the balance barrier's rows (:func:`dcm_barrier_rows`), in order.
+DCM_ROWS = ("dcm_max", "dcm_min")
+#: Half-width β of the capture-point band of :class:`DcmBarrier` (m). Measured choice
+#: (docs/walking-laws.md): with (β, k) = (0.02 m, 30/s) the featured controller walks
+#: from every initial error 0.02-0.1 rad and the pushed default still settles within
+#: T^d; a tilt of the capture-limit 0.053 rad moves ξ by about 0.039 m (z_c = 0.735 m).
+DEFAULT_DCM_BAND_M = 0.02
+#: Rate k of the barrier (1/s); k β = 0.6 m/s is the largest growth rate of |ξ - ξ^d|
+#: allowed at ξ = ξ^d.
+DEFAULT_DCM_RATE_1_S = 30.0
 #: Regularisation of the least-violation stage (weighted distance next to sum of slack^2).
 _LEAST_VIOLATION_REG = 1e-9
 
@@ -454,6 +491,108 @@ def feasible_set(
     return FeasibleSet(G=G, h=hv, names=CONTACT_ROWS + _TORQUE_ROWS, n_contact=len(CONTACT_ROWS))
 
 
+@dataclass(frozen=True)
+class DcmBarrier:
+    """The balance barrier's constants (module docstring: balance barrier).
+
+    Attributes
+    ----------
+    omega_1_s : float
+        ``ω = sqrt(g / z_c)`` of the capture point (1/s), ``> 0``
+        (:func:`dcm_omega_1_s` of the reference).
+    band_m : float
+        Half-width ``β`` of the band ``|ξ - ξ^d| <= β`` (m), ``> 0``.
+    rate_1_s : float
+        Rate ``k`` of the barrier (1/s), ``> 0``.
+    """
+
+    omega_1_s: float
+    band_m: float = DEFAULT_DCM_BAND_M
+    rate_1_s: float = DEFAULT_DCM_RATE_1_S
+
+    def __post_init__(self) -> None:
+        for name in ("omega_1_s", "band_m", "rate_1_s"):
+            value = real(name, getattr(self, name))
+            if not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"{name}={fmt(value)} must be a finite number > 0")
+            object.__setattr__(self, name, value)
+
+
+def com_x_state(
+    biped: Biped, q: object, v: object, a: object, stance: str = "left"
+) -> tuple[float, float, float, float]:
+    """Horizontal centre of mass of the stance model: ``(x_c, ẋ_c, ẍ_c, m)`` (m, m/s, m/s², kg).
+
+    Pinocchio's ``centerOfMass`` at ``(q, v, a)`` (stance frame: the stance ankle at
+    x = 0), and the total mass ``m`` (the stance foot, fixed, carries none of it).
+    """
+    stance = check_side(stance)
+    m, d = biped.stance_models[stance], biped.stance_datas[stance]
+    pin.centerOfMass(m, d, _vector6("q", q), _vector6("v", v), _vector6("a", a))
+    return (
+        float(d.com[0][0]),
+        float(d.vcom[0][0]),
+        float(d.acom[0][0]),
+        float(pin.computeTotalMass(m)),
+    )
+
+
+def dcm_omega_1_s(biped: Biped, reference: object) -> float:
+    """Return the capture point's ``ω = sqrt(g / z̄_c)`` (1/s) along ``reference``.
+
+    ``z̄_c`` is the mean height of the stance model's centre of mass (every body but
+    the stance foot) over the reference's knots (stance frame, sole at z = 0).
+    """
+    from twistwalk.model.biped import GRAVITY_M_S2
+
+    stance = check_side(reference.stance)  # type: ignore[attr-defined]
+    m, d = biped.stance_models[stance], biped.stance_datas[stance]
+    z = [float(pin.centerOfMass(m, d, np.asarray(qk, dtype=float))[2])
+         for qk in reference.q]  # type: ignore[attr-defined]  # fmt: skip
+    return math.sqrt(GRAVITY_M_S2 / float(np.mean(z)))
+
+
+def dcm_barrier_rows(
+    amap: ContactAffineMap,
+    com_x_m: float,
+    com_vx_m_s: float,
+    xi_ref_m: float,
+    xi_dot_ref_m_s: float,
+    mass_kg: float,
+    barrier: DcmBarrier,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return the two rows ``G a <= h`` of the balance barrier (module docstring), in newtons.
+
+    Parameters
+    ----------
+    amap : ContactAffineMap
+        The affine map at the measured state (its ``F_x`` row is ``m ẍ_c``).
+    com_x_m, com_vx_m_s : float
+        Measured ``x_c``, ``ẋ_c`` (:func:`com_x_state`).
+    xi_ref_m, xi_dot_ref_m_s : float
+        The reference's ``ξ^d = x_c^d + ẋ_c^d / ω`` and ``ξ̇^d = ẋ_c^d + ẍ_c^d / ω``.
+    mass_kg : float
+        ``m`` of the stance model.
+    barrier : DcmBarrier
+        ``ω``, ``β``, ``k``.
+
+    Returns
+    -------
+    G : numpy.ndarray
+        Shape (2, 6): ``(R_0, -R_0)``.
+    h : numpy.ndarray
+        Shape (2,).
+    """
+    w, k, beta = barrier.omega_1_s, barrier.rate_1_s, barrier.band_m
+    e = com_x_m + com_vx_m_s / w - xi_ref_m
+    r0 = amap.reaction_matrix[0]
+    f0 = float(amap.reaction_offset[0])
+    mw = mass_kg * w
+    h_max = mw * (k * (beta - e) - com_vx_m_s + xi_dot_ref_m_s) - f0
+    h_min = mw * (k * (beta + e) + com_vx_m_s - xi_dot_ref_m_s) + f0
+    return np.vstack([r0, -r0]), np.array([h_max, h_min])
+
+
 class ProjectionStatus(IntEnum):
     """Outcome of :func:`project_acceleration` (messages: :data:`PROJECTION_STATUS_MESSAGES`)."""
 
@@ -461,6 +600,7 @@ class ProjectionStatus(IntEnum):
     PROJECTED = 1
     INFEASIBLE = 2
     SOLVER_FAILED = 3
+    BALANCE_RELAXED = 4
 
 
 #: One sentence per :class:`ProjectionStatus`.
@@ -479,6 +619,11 @@ PROJECTION_STATUS_MESSAGES: Mapping[ProjectionStatus, str] = MappingProxyType(
             "no answer: the QP solver failed, or even the hard rows (which are never relaxed) are "
             "inconsistent; the commanded acceleration is returned unchanged and is NOT known to "
             "be feasible"
+        ),
+        ProjectionStatus.BALANCE_RELAXED: (
+            "the balance barrier's rows (capture point) could not hold together with the "
+            "contact and torque rows: they were dropped for this call, and the command was "
+            "projected onto the contact-feasible set alone (or was already inside it)"
         ),
     }
 )
@@ -716,3 +861,37 @@ class FeasibleProjector:
         r = amap.reaction(out.acceleration)
         margin = min(r.zmp_x_m - amap.heel_x_m, amap.toe_x_m - r.zmp_x_m)
         return replace(out, reaction=r, zmp_margin_m=float(margin))
+
+    def project_balanced(
+        self,
+        q: object,
+        v: object,
+        a_cmd: object,
+        stance: str,
+        barrier: DcmBarrier,
+        xi_ref_m: float,
+        xi_dot_ref_m_s: float,
+    ) -> tuple[Projection, bool]:
+        """Project ``a_cmd`` onto the set with the balance barrier's rows (module docstring).
+
+        Returns ``(projection, relaxed)``: ``relaxed`` is True when the set with the
+        barrier gave no projection (empty, or the solver failed on it) and the
+        projection is onto the contact-feasible set alone (the controller logs it as
+        ``BALANCE_RELAXED``).
+        """
+        amap, fset = self.feasible_set(q, v, stance)
+        x, vx, _, mass = com_x_state(self.biped, q, v, np.zeros(6), stance)
+        G_b, h_b = dcm_barrier_rows(amap, x, vx, xi_ref_m, xi_dot_ref_m_s, mass, barrier)
+        full = FeasibleSet(
+            np.vstack([fset.G, G_b]),
+            np.concatenate([fset.h, h_b]),
+            fset.names + DCM_ROWS,
+            fset.n_contact,
+        )
+        out = project_acceleration(full, a_cmd, self.weights)
+        relaxed = not out.feasible  # INFEASIBLE or SOLVER_FAILED with the barrier's rows
+        if relaxed:
+            out = project_acceleration(fset, a_cmd, self.weights)
+        r = amap.reaction(out.acceleration)
+        margin = min(r.zmp_x_m - amap.heel_x_m, amap.toe_x_m - r.zmp_x_m)
+        return replace(out, reaction=r, zmp_margin_m=float(margin)), relaxed

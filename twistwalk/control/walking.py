@@ -51,7 +51,18 @@ every call it
    (``projection_status``, a :class:`~twistwalk.control.feasible.ProjectionStatus`
    value, -1 when off); INFEASIBLE calls are counted and their least-violation
    acceleration is applied, never silently: the count reaches the record and
-   the report. The torques follow from (9) with the projected acceleration;
+   the report. With ``dcm_barrier`` (a
+   :class:`~twistwalk.control.feasible.DcmBarrier`) the set also has the balance
+   barrier's two rows (outside a landing's resolution, and while both stance-foot
+   corners move at most ``rest_speed_m_s``: the rows are those of the flat foot at
+   rest, and a rocking foot would feed them a capture point that the flat-foot
+   model does not have): the capture point
+   ``ξ = x_c + ẋ_c / ω`` of the centre of mass is kept near the reference's
+   ``ξ^d`` (evaluated at the reference state x1^d, x2^d, ẋ2^d), so that the
+   joints remove their errors no faster than the stance foot can balance; a call
+   whose set with these rows is empty is projected without them and logged
+   ``BALANCE_RELAXED``. The torques follow from (9) with the projected
+   acceleration;
 5. saturates each joint torque at the URDF limit (counted, reported).
 
 Everything it computes is logged per call (:meth:`WalkingController.log`).
@@ -69,7 +80,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from twistwalk.control.feasible import FeasibleProjector, ProjectionStatus
+from twistwalk.control.feasible import (
+    DcmBarrier,
+    FeasibleProjector,
+    ProjectionStatus,
+    com_x_state,
+)
 from twistwalk.control.prefeedback import prefeedback_torque
 from twistwalk.control.twisting import boundary_layer_law, implicit_twisting_law, twisting_law
 from twistwalk.errors import ParameterError
@@ -292,6 +308,10 @@ class WalkingController:
         Tolerance of the landing ankle about the step length L (default 0.4 L).
     landing_pitch_max_rad : float
         Largest |pitch| of a landing foot.
+    dcm_barrier : DcmBarrier or None
+        The balance barrier (module docstring, step 4): the projection also keeps
+        the capture point near the reference's; needs ``projector``. ``None``
+        (default): the projection's rows are the contact and torque rows only.
     """
 
     def __init__(
@@ -313,6 +333,7 @@ class WalkingController:
         landing_window_fraction: float = DEFAULT_LANDING_WINDOW_FRACTION,
         step_length_tol_m: float | None = None,
         landing_pitch_max_rad: float = DEFAULT_LANDING_PITCH_MAX_RAD,
+        dcm_barrier: DcmBarrier | None = None,
     ) -> None:
         self.biped = biped
         self.reference = reference
@@ -327,6 +348,13 @@ class WalkingController:
         if projector is not None and not isinstance(projector, FeasibleProjector):
             raise ParameterError(f"projector={projector!r} must be a FeasibleProjector or None")
         self.projector = projector
+        if dcm_barrier is not None and not isinstance(dcm_barrier, DcmBarrier):
+            raise ParameterError(f"dcm_barrier={dcm_barrier!r} must be a DcmBarrier or None")
+        if dcm_barrier is not None and projector is None:
+            raise ParameterError(
+                "dcm_barrier needs the contact-feasible projection: give a projector as well"
+            )
+        self.dcm_barrier = dcm_barrier
         self._set_landing_rule(landing_window_fraction, step_length_tol_m, landing_pitch_max_rad)
         self.zmp_bounded = 0
         self.infeasible_count = 0
@@ -438,6 +466,20 @@ class WalkingController:
         self._in_scuff = True
         return True
 
+    def _stance_foot_rests(self, contact: Any) -> bool:
+        """Whether both stance-foot corners move at most ``rest_speed_m_s`` (True without contact).
+
+        The balance barrier's rows assume the flat stance foot at rest (module docstring).
+        """
+        if contact is None:
+            return True
+        frames = getattr(contact, "frames", tuple(self._idx))
+        vel = contact.velocity_m_s
+        speed = max(
+            float(np.hypot(*vel[frames.index(f"{self.stance}_{c}")])) for c in ("heel", "toe")
+        )
+        return speed <= self.rest_speed_m_s
+
     def _landing_resolution(self, t_s: float, contact: Any) -> None:
         """Keep ``_landing`` while the new stance foot's corners still move (module docstring)."""
         if not self._landing:
@@ -460,14 +502,46 @@ class WalkingController:
             return twisting_law(e1, e2, self.mu1, self.mu2)
         return implicit_twisting_law(e1, e2, self.mu1, self.mu2, self.control_period_s)
 
+    def _balanced_projection(
+        self, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, ...], u: np.ndarray
+    ) -> tuple[Any, bool]:
+        """Project with the balance barrier's rows (reference capture point at ``ref``)."""
+        qd, vd, ad = ref
+        xd, vxd, axd, _ = com_x_state(self.biped, qd, vd, ad, self.stance)
+        w = self.dcm_barrier.omega_1_s  # type: ignore[union-attr]
+        return self.projector.project_balanced(  # type: ignore[union-attr]
+            q, v, ad + u, self.stance, self.dcm_barrier, xd + vxd / w, vxd + axd / w
+        )
+
     def _project(
-        self, q: np.ndarray, v: np.ndarray, ad: np.ndarray, u: np.ndarray
+        self, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, ...], u: np.ndarray
     ) -> tuple[np.ndarray, bool, int]:
-        """Return (u after the projection, whether it changed, status value)."""
+        """Return (u after the projection, whether it changed, status value).
+
+        ``ref`` = (x1^d, x2^d, ẋ2^d). With the balance barrier (outside a landing's
+        resolution, where the impact is passive, and while the stance foot rests: its
+        rows are those of the flat foot at rest) a call whose set with the barrier
+        gives no projection is projected onto the contact-feasible set alone and
+        logged BALANCE_RELAXED.
+        """
+        ad = ref[2]
         if self.projector is None:
             return u, False, NO_PROJECTION
-        out = self.projector.project(q, v, ad + u, self.stance)
+        relaxed = False
+        if self.dcm_barrier is not None and not self._landing and self._foot_rests:
+            out, relaxed = self._balanced_projection(q, v, ref, u)
+        else:
+            out = self.projector.project(q, v, ad + u, self.stance)
         status = ProjectionStatus(out.status)
+        if relaxed and status in (ProjectionStatus.UNCHANGED, ProjectionStatus.PROJECTED):
+            if status == ProjectionStatus.UNCHANGED:
+                return u, False, int(ProjectionStatus.BALANCE_RELAXED)
+            self.zmp_bounded += 1
+            return (
+                np.asarray(out.acceleration) - ad,
+                True,
+                int(ProjectionStatus.BALANCE_RELAXED),
+            )
         if status == ProjectionStatus.UNCHANGED:
             return u, False, int(status)
         if status == ProjectionStatus.INFEASIBLE:
@@ -483,6 +557,7 @@ class WalkingController:
         """Return the joint torques (URDF order, N m) for the state at ``t_s``."""
         scuff = self._events(t_s, contact)
         self._landing_resolution(t_s, contact)
+        self._foot_rests = self.dcm_barrier is None or self._stance_foot_rests(contact)
         P = self._P[self.stance]
         q = P.T @ q9[3:]
         v = P.T @ v9[3:]
@@ -490,7 +565,7 @@ class WalkingController:
         qd, vd, ad = self.reference.evaluate(t_ref)
         e1, e2 = q - qd, v - vd
         u = np.zeros(6) if self._landing else self._law(e1, e2)
-        u, changed, status = self._project(q, v, ad, u)
+        u, changed, status = self._project(q, v, (qd, vd, ad), u)
         D, C, G = self.biped.stance_dynamics(q, v, self.stance)
         tau_u = P @ prefeedback_torque(D, C, G, ad, u)
         lim = self.torque_limit_Nm

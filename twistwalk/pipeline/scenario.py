@@ -20,7 +20,15 @@ import numpy as np
 from twistwalk.control.certificate import certified_gains, certify
 from twistwalk.control.compiled import CompiledWalkingController
 from twistwalk.control.disturbance import reference_disturbance_bound
-from twistwalk.control.feasible import DEFAULT_ZMP_MARGIN_M, ContactLimits, FeasibleProjector
+from twistwalk.control.feasible import (
+    DEFAULT_DCM_BAND_M,
+    DEFAULT_DCM_RATE_1_S,
+    DEFAULT_ZMP_MARGIN_M,
+    ContactLimits,
+    DcmBarrier,
+    FeasibleProjector,
+    dcm_omega_1_s,
+)
 from twistwalk.control.tuning import tune_twisting
 from twistwalk.control.walking import LAWS, ControllerLog, WalkingController
 from twistwalk.errors import ParameterError
@@ -47,6 +55,7 @@ __all__ = [
     "authority_adapted_gains",
     "authority_report",
     "contact_limits",
+    "dcm_barrier",
     "events_entry",
     "featured_options",
     "feasible_settling_times",
@@ -120,6 +129,15 @@ class ScenarioOptions:
     tol_q_rad, tol_v_rad_s : float
         Tolerances of the tolerance settling (:mod:`twistwalk.control.metrics`):
         ``|e1_i| <= tol_q_rad`` and ``|e2_i| <= tol_v_rad_s`` until the next impact.
+    dcm_barrier : bool
+        Add the balance barrier to the contact-feasible projection
+        (:class:`~twistwalk.control.feasible.DcmBarrier`, needs ``contact_feasible``):
+        the capture point of the centre of mass is kept within ``dcm_band_m`` of
+        the reference's, at rate ``dcm_rate_1_s``, so that the joints remove their
+        errors no faster than the stance foot can balance. Default False (the
+        projection's rows are the contact and torque rows only).
+    dcm_band_m, dcm_rate_1_s : float
+        β (m) and k (1/s) of that barrier; unused without it.
     """
 
     steps: int = 8
@@ -144,13 +162,16 @@ class ScenarioOptions:
     tol_q_rad: float = 1e-3
     tol_v_rad_s: float = 1e-2
     authority_gains: bool = False
+    dcm_barrier: bool = False
+    dcm_band_m: float = DEFAULT_DCM_BAND_M
+    dcm_rate_1_s: float = DEFAULT_DCM_RATE_1_S
 
     def __post_init__(self) -> None:
         if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
             raise ParameterError(f"steps={self.steps!r} must be an integer >= 1")
         for name in (
             "push_duration_s", "settling_time_s", "r0", "boundary_layer", "dt_s",
-            "tol_q_rad", "tol_v_rad_s",
+            "tol_q_rad", "tol_v_rad_s", "dcm_band_m", "dcm_rate_1_s",
         ):  # fmt: skip
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -168,6 +189,11 @@ class ScenarioOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ParameterError(f"{name}={value!r} must be a finite number > 0")
+        if self.dcm_barrier and not self.contact_feasible:
+            raise ParameterError(
+                "dcm_barrier=True needs contact_feasible=True: the balance barrier is rows "
+                "of the contact-feasible projection"
+            )
         for name in ("zmp_margin_m", "initial_error_rad"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -579,8 +605,25 @@ def _controller(
         tuning.get("mu2_per_joint", tuning["mu2"]), options.boundary_layer,
         stance=reference.stance, law=options.law, control_period_s=options.dt_s,
         projector=FeasibleProjector(biped, contact_limits(options))
-        if options.contact_feasible else None,
+        if options.contact_feasible else None, dcm_barrier=dcm_barrier(biped, reference, options),
     )  # fmt: skip
+
+
+def dcm_barrier(
+    biped: Biped, reference: Reference, options: ScenarioOptions
+) -> DcmBarrier | None:
+    """Return the balance barrier of the scenario (``options.dcm_barrier``), or None when off.
+
+    ω from the reference's mean centre-of-mass height
+    (:func:`~twistwalk.control.feasible.dcm_omega_1_s`), β and k from the options.
+    """
+    if not options.dcm_barrier:
+        return None
+    return DcmBarrier(
+        omega_1_s=dcm_omega_1_s(biped, reference),
+        band_m=options.dcm_band_m,
+        rate_1_s=options.dcm_rate_1_s,
+    )
 
 
 def _simulate(

@@ -25,7 +25,7 @@ from numba import njit
 
 from twistwalk.control._kernels.layout import PlanarChain
 
-__all__ = ["chain_dynamics", "chain_frames", "point_state"]
+__all__ = ["chain_dynamics", "chain_frames", "com_x_state", "point_state"]
 
 # rows of the frames scratch (8, n): origin x, z, pitch, pitch rate, origin velocity x, z,
 # origin bias acceleration x, z
@@ -174,3 +174,44 @@ def chain_dynamics(
         rho[0] += fbx
         rho[1] += fbz
         rho[2] += cz * fbx - cx * fbz
+
+
+@njit(cache=True, error_model="numpy")
+def com_x_state(
+    chain: PlanarChain, q: np.ndarray, v: np.ndarray, a: np.ndarray, f: np.ndarray,
+    jac: np.ndarray,
+):  # fmt: skip
+    """Horizontal centre of mass of the chain at ``(q, v, a)``: ``(x_c, ẋ_c, ẍ_c, m)``.
+
+    ``m`` is the chain's mass; ``f`` (8, n) and ``jac`` (3, n) are scratch
+    (:func:`twistwalk.control.feasible.com_x_state` is the Pinocchio twin).
+    """
+    n = q.shape[0]
+    chain_frames(chain, q, v, f)
+    mx = mvx = max_ = mass = 0.0
+    for b in range(n):
+        m = chain.mass_kg[b]
+        if m == 0.0:
+            continue
+        th = f[_TH, b]
+        c = math.cos(th)
+        s = math.sin(th)
+        lx = chain.lever_xz[b, 0]
+        lz = chain.lever_xz[b, 1]
+        dx = c * lx + s * lz
+        dz = -s * lx + c * lz
+        cx = f[_X, b] + dx
+        cz = f[_Z, b] + dz
+        w = f[_W, b]
+        vx = 0.0
+        ax = f[_AX, b] - w * w * dx
+        for k in range(n):
+            if chain.support[b, k] != 0:
+                jx, _, _ = _jacobian_column(chain, f, k, cx, cz)
+                vx += jx * v[k]
+                ax += jx * a[k]
+        mass += m
+        mx += m * cx
+        mvx += m * vx
+        max_ += m * ax
+    return mx / mass, mvx / mass, max_ / mass, mass

@@ -51,7 +51,9 @@ class CtlModel(NamedTuple):
     stance foot (its weight's moment); ``weights`` of the projection, which
     ``compiled_qp`` solves in the kernel (:mod:`.qp`, tolerance ``qp_tol``) or
     leaves to the caller (DAQP). ``mu1``, ``mu2``: the (6,) twisting gains per
-    stance joint.
+    stance joint. ``dcm``: the balance barrier's rows are on, with
+    ``dcm_omega_1_s`` (ω), ``dcm_band_m`` (β) and ``dcm_rate_1_s`` (k)
+    (:class:`twistwalk.control.feasible.DcmBarrier`).
     """
 
     floating: PlanarChain
@@ -89,6 +91,10 @@ class CtlModel(NamedTuple):
     heel_x_m: float
     sole_depth_m: float
     gravity_m_s2: float
+    dcm: bool
+    dcm_omega_1_s: float
+    dcm_band_m: float
+    dcm_rate_1_s: float
 
 
 class Flag(IntEnum):
@@ -101,6 +107,7 @@ class Flag(IntEnum):
     IN_SCUFF = 4
     ZMP_BOUNDED = 5
     INFEASIBLE = 6
+    SET_ROWS = 7  # rows of the call's feasible set: 17, or 19 with the balance barrier
 
 
 class Col(IntEnum):
@@ -128,7 +135,8 @@ class CtlState(NamedTuple):
     """Mutable state and work arrays of a compiled controller.
 
     ``t_impact`` (1,): the reference clock origin; ``flags`` (:class:`Flag`);
-    ``work``: D (36), C (6), G (6), feasible set G (17 x 6) and h (17), the
+    ``work``: D (36), C (6), G (6), feasible set G (19 x 6) and h (19: 17 rows,
+    and the balance barrier's 2 when on), the
     command (6); ``tau`` (6,): the URDF torques of the last call; ``row``: the
     call's log row; ``scratch``, ``qp_a``, ``qp_work``: scratch.
     """

@@ -38,9 +38,9 @@ _MODEL_F = (
 _MODEL_SCALARS_F = (
     "step_time_s", "h_s", "qp_tol", "rest_speed_m_s", "impact_window_s",
     "landing_window_start_s", "step_length_m", "step_length_tol_m", "landing_pitch_max_rad",
-    "heel_x_m", "sole_depth_m", "gravity_m_s2",
+    "heel_x_m", "sole_depth_m", "gravity_m_s2", "dcm_omega_1_s", "dcm_band_m", "dcm_rate_1_s",
 )  # fmt: skip
-_MODEL_SCALARS_I = ("intervals", "law", "project", "compiled_qp", "push_held_torques")
+_MODEL_SCALARS_I = ("intervals", "law", "project", "compiled_qp", "push_held_torques", "dcm")
 _CHAINS = ("floating", "stance_left", "stance_right")
 _STATE_F = (
     "t_impact", "D", "C", "G", "set_G", "set_h", "a_cmd", "tau", "row", "scratch", "qp_a",
@@ -178,12 +178,16 @@ def _model(fbuf: np.ndarray, ibuf: np.ndarray) -> CtlModel:
         heel_x_m=sf[9],
         sole_depth_m=sf[10],
         gravity_m_s2=sf[11],
+        dcm=si[5] != 0,
+        dcm_omega_1_s=sf[12],
+        dcm_band_m=sf[13],
+        dcm_rate_1_s=sf[14],
     )
 
 
 @njit(cache=True)
 def _state(buf: np.ndarray, flags: np.ndarray) -> CtlState:
-    n_cols = buf.shape[0] - (1 + 36 + 6 + 6 + 102 + 17 + 6 + 6 + 48 * 9 + 6 + 30 * 17)
+    n_cols = buf.shape[0] - (1 + 36 + 6 + 6 + 114 + 19 + 6 + 6 + 60 * 9 + 6 + 32 * 19)
     o = 0
     t_impact = buf[o : o + 1]
     o += 1
@@ -193,21 +197,21 @@ def _state(buf: np.ndarray, flags: np.ndarray) -> CtlState:
     o += 6
     G = buf[o : o + 6]
     o += 6
-    set_G = buf[o : o + 102].reshape((17, 6))
-    o += 102
-    set_h = buf[o : o + 17]
-    o += 17
+    set_G = buf[o : o + 114].reshape((19, 6))
+    o += 114
+    set_h = buf[o : o + 19]
+    o += 19
     a_cmd = buf[o : o + 6]
     o += 6
     tau = buf[o : o + 6]
     o += 6
     row = buf[o : o + n_cols]
     o += n_cols
-    scratch = buf[o : o + 48 * 9].reshape((48, 9))
-    o += 48 * 9
+    scratch = buf[o : o + 60 * 9].reshape((60, 9))
+    o += 60 * 9
     qp_a = buf[o : o + 6]
     o += 6
-    qp_work = buf[o : o + 30 * 17].reshape((30, 17))
+    qp_work = buf[o : o + 32 * 19].reshape((32, 19))
     return CtlState(
         t_impact=t_impact, flags=flags, D=D, C=C, G=G, set_G=set_G, set_h=set_h, a_cmd=a_cmd,
         tau=tau, row=row, scratch=scratch, qp_a=qp_a, qp_work=qp_work,

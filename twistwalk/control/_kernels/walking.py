@@ -18,7 +18,12 @@ import math
 import numpy as np
 from numba import njit
 
-from twistwalk.control._kernels.dynamics import chain_dynamics, chain_frames, point_state
+from twistwalk.control._kernels.dynamics import (
+    chain_dynamics,
+    chain_frames,
+    com_x_state,
+    point_state,
+)
 from twistwalk.control._kernels.layout import (
     N_SCALAR,
     Col,
@@ -27,12 +32,13 @@ from twistwalk.control._kernels.layout import (
     Flag,
     PlanarChain,
 )
-from twistwalk.control._kernels.qp import QP_OPTIMAL, project_weighted
+from twistwalk.control._kernels.qp import QP_INFEASIBLE, QP_OPTIMAL, project_weighted
 from twistwalk.model.feet import foot_pitch_from_corners
 
 __all__ = [
     "IMPACT",
     "NEEDS_PROJECTION",
+    "N_SET_ROWS",
     "SCUFF_START",
     "controller_call",
     "controller_finish",
@@ -49,6 +55,9 @@ _Q, _V, _QD, _VD, _AD, _E1, _E2, _U, _TAU, _SAT = (N_SCALAR + 6 * i for i in ran
 _LAW_BOUNDARY, _LAW_SIGN = 0, 1
 _N_CONTACT_ROWS = 5
 _PROJECTED = 1  # feasible.ProjectionStatus.PROJECTED
+_BALANCE_RELAXED = 4  # feasible.ProjectionStatus.BALANCE_RELAXED
+#: Rows of the feasible set without the balance barrier (5 contact + 12 torque rows).
+N_SET_ROWS = 17
 
 
 @njit(cache=True, error_model="numpy")
@@ -312,9 +321,47 @@ def _feasible_set(cm: CtlModel, st: CtlState, chain: PlanarChain, s: int, mJ, rh
 
 
 @njit(cache=True, error_model="numpy")
-def _command_feasible(st: CtlState) -> bool:
+def _stance_foot_rests(cm: CtlModel, corners: np.ndarray, s: int, has_contact: bool) -> bool:
+    """``WalkingController._stance_foot_rests``: both stance corners at most rest speed."""
+    if not has_contact:
+        return True
+    speed = max(
+        math.hypot(corners[2 * s, 2], corners[2 * s, 3]),
+        math.hypot(corners[2 * s + 1, 2], corners[2 * s + 1, 3]),
+    )
+    return speed <= cm.rest_speed_m_s
+
+
+@njit(cache=True, error_model="numpy")
+def _dcm_rows(cm: CtlModel, st: CtlState, chain: PlanarChain, mJ, rho) -> None:
+    """Write the balance barrier's rows 17, 18 (``feasible.dcm_barrier_rows``'s)."""
+    row = st.row
+    sc = st.scratch
+    f = sc[43:51, :6]
+    jac = sc[51:54, :6]
+    zero = sc[54, :6]
+    zero[:] = 0.0
+    x, vx, _, mass = com_x_state(chain, row[_Q : _Q + 6], row[_V : _V + 6], zero, f, jac)
+    xd, vxd, axd, _ = com_x_state(
+        chain, row[_QD : _QD + 6], row[_VD : _VD + 6], row[_AD : _AD + 6], f, jac
+    )
+    w = cm.dcm_omega_1_s
+    k = cm.dcm_rate_1_s
+    beta = cm.dcm_band_m
+    e = x + vx / w - (xd + vxd / w)
+    xi_dot_d = vxd + axd / w
+    mw = mass * w
+    for i in range(6):
+        st.set_G[N_SET_ROWS, i] = mJ[0, i]
+        st.set_G[N_SET_ROWS + 1, i] = -mJ[0, i]
+    st.set_h[N_SET_ROWS] = mw * (k * (beta - e) - vx + xi_dot_d) - rho[0]
+    st.set_h[N_SET_ROWS + 1] = mw * (k * (beta + e) + vx - xi_dot_d) + rho[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _command_feasible(st: CtlState, m: int) -> bool:
     G, h, a = st.set_G, st.set_h, st.a_cmd
-    for r in range(G.shape[0]):
+    for r in range(m):
         s = 0.0
         for i in range(6):
             s += G[r, i] * a[i]
@@ -324,10 +371,35 @@ def _command_feasible(st: CtlState) -> bool:
 
 
 @njit(cache=True, error_model="numpy")
-def _project(cm: CtlModel, st: CtlState) -> int:
+def _project(cm: CtlModel, st: CtlState, m: int) -> int:
     return project_weighted(
-        st.set_G, st.set_h, st.a_cmd, cm.weights, cm.qp_tol, st.qp_a, st.qp_work
+        st.set_G[:m], st.set_h[:m], st.a_cmd, cm.weights, cm.qp_tol, st.qp_a, st.qp_work
     )
+
+
+@njit(cache=True, error_model="numpy")
+def _project_and_finish(cm: CtlModel, st: CtlState, m: int, log: np.ndarray, k: int) -> bool:
+    """Solve the projection in the kernel and finish the call; False: the caller must solve it.
+
+    With the balance barrier's rows (``m`` > :data:`N_SET_ROWS`) an empty set is
+    retried without them (status BALANCE_RELAXED), as the Python controller does.
+    """
+    row = st.row
+    r = _project(cm, st, m)
+    status = _PROJECTED
+    if r == QP_INFEASIBLE and m > N_SET_ROWS:
+        status = _BALANCE_RELAXED
+        if _command_feasible(st, N_SET_ROWS):
+            controller_finish(cm, st, row[_U : _U + 6], False, status, log, k)
+            return True
+        r = _project(cm, st, N_SET_ROWS)
+    if r != QP_OPTIMAL:
+        return False
+    for i in range(6):
+        st.qp_a[i] -= row[_AD + i]  # u = a - a_ref, as the Python controller
+    st.flags[Flag.ZMP_BOUNDED] += 1
+    controller_finish(cm, st, st.qp_a, True, status, log, k)
+    return True
 
 
 @njit(cache=True, error_model="numpy")
@@ -380,13 +452,14 @@ def controller_call(
         for i in range(6):
             st.a_cmd[i] = row[_AD + i] + row[_U + i]
         _feasible_set(cm, st, chain, s, mJ, rho)
-        if _command_feasible(st):
+        m = N_SET_ROWS
+        if cm.dcm and fl[Flag.LANDING] == 0 and _stance_foot_rests(cm, corners, s, has_contact):
+            _dcm_rows(cm, st, chain, mJ, rho)
+            m = N_SET_ROWS + 2
+        fl[Flag.SET_ROWS] = m
+        if _command_feasible(st, m):
             status = 0
-        elif cm.compiled_qp and _project(cm, st) == QP_OPTIMAL:
-            for i in range(6):
-                st.qp_a[i] -= row[_AD + i]  # u = a - a_ref, as the Python controller
-            st.flags[Flag.ZMP_BOUNDED] += 1
-            controller_finish(cm, st, st.qp_a, True, _PROJECTED, log, k)
+        elif cm.compiled_qp and _project_and_finish(cm, st, m, log, k):
             return bits
         else:
             log[k, :] = row
