@@ -180,3 +180,45 @@ def test_barrier_options_and_errors(biped, ref):
         WalkingController(biped, ref, 1.0, 1.0, dcm_barrier=bar)
     with pytest.raises(ParameterError, match=r"^dcm_barrier=0.01 must be a DcmBarrier or None$"):
         WalkingController(biped, ref, 1.0, 1.0, dcm_barrier=0.01)
+
+
+class _Contact:
+    """The simulator's contact state at (q9, v9): the stance foot's corners touch."""
+
+    def __init__(self, biped, q9, v9, stance):
+        from twistwalk.model.conventions import CONTACT_FRAMES
+
+        pts = biped.floating_points(q9, v9)
+        self.frames = tuple(CONTACT_FRAMES)
+        self.position_m = np.array([pts[f].position_m for f in self.frames])
+        self.velocity_m_s = np.array([pts[f].velocity_m_s for f in self.frames])
+        self.active = np.array([f.startswith(stance) for f in self.frames])
+
+    def foot_touching(self, side):
+        return any(a for f, a in zip(self.frames, self.active, strict=True) if f.startswith(side))
+
+
+def test_rows_are_left_out_while_the_stance_foot_moves(biped, ref):
+    """The same joint state, the stance foot at rest or sliding at 0.05 m/s (> rest speed
+    0.01 m/s): at rest the rows bind (other torques than without the barrier); sliding,
+    the torques are those of the controller without the barrier. Compiled = Python."""
+    qd, vd, _ = ref.evaluate(float(ref.t_s[KNOT]))
+    q = qd.copy()
+    q[0] += TILT_RAD
+    bar = DcmBarrier(omega_1_s=dcm_omega_1_s(biped, ref), band_m=0.01, rate_1_s=30.0)
+    q9, v9 = biped.stance_to_floating(q, vd, ref.stance)
+    sliding = v9.copy()
+    sliding[0] += 0.05  # the whole robot, stance foot included, moves forward
+    t = float(ref.t_s[KNOT])
+    torques = {}
+    for name, vel in (("rest", v9), ("sliding", sliding)):
+        contact = _Contact(biped, q9, vel, ref.stance)
+        speed = np.hypot(*contact.velocity_m_s[contact.frames.index(f"{ref.stance}_heel")])
+        assert (speed < 1e-9) if name == "rest" else (speed > 0.04)
+        for barrier in (bar, None):
+            py, comp = _controllers(biped, ref, barrier)
+            tau = py(t, q9, vel, contact)
+            assert np.max(np.abs(tau - comp(t, q9, vel, contact))) <= 1e-10
+            torques[name, barrier is not None] = tau
+    assert np.max(np.abs(torques["rest", True] - torques["rest", False])) > 10.0  # 55 N m
+    assert np.max(np.abs(torques["sliding", True] - torques["sliding", False])) <= 1e-12

@@ -9,7 +9,8 @@ three, the implicit one as its case enumeration), the stance model's D, C, G
 (a planar CRBA / RNEA, :mod:`twistwalk.control._kernels.dynamics`, whose
 constants are read off the Pinocchio models and checked against Pinocchio to
 1e-10 when the controller is built: :func:`check_chain`), the contact-feasible
-set at the measured state, the pre-feedback (9) and the saturation.
+set at the measured state (with the balance barrier's two capture-point rows when
+``dcm_barrier`` is given), the pre-feedback (9) and the saturation.
 
 DAQP cannot be called from compiled code: with ``qp="daqp"``, when the
 projection is on and the command violates a row of the feasible set, the kernel
