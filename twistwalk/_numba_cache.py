@@ -1,4 +1,4 @@
-"""Where numba caches the compiled kernels, the kernels shipped with a wheel, the cold notice.
+"""Where numba caches the compiled kernels, the portable kernels shipped in the package, the notice.
 
 Cache directory
     :func:`configure_cache_dir` (run by ``import twistwalk``, before any kernel
@@ -11,47 +11,68 @@ Install-independent cache files
     source directory, so each install (each venv) would compile anew. Our
     locator (:class:`PackageLocator`, first in numba's list for the files of this
     package) uses the path inside the package instead (``twistwalk/sim/_kernels``);
-    numba's own checks still apply (the source file's content hash, numba's
-    version, the CPU), so a stale or foreign cache entry is ignored, never used.
+    numba's own checks still apply (the source file's content hash from numba
+    0.61 on, numba's version, the CPU), so a stale or foreign entry is ignored.
+Portable kernels
+    Unless ``NUMBA_CPU_NAME`` is set (or numba was imported before twistwalk), the
+    kernels are compiled for numba's ``generic`` CPU of the architecture
+    (:data:`PORTABLE_CPU_NAME`), so that a cache built on one machine is valid on
+    every machine of that architecture. Measured on the 8-step walk: the same speed
+    as the host CPU's code (24.6k against 23.6k steps/s) and bit-identical
+    trajectories (``docs/architecture.md``, "Kernel cache").
 Shipped kernels
-    If the package holds a ``_kernel_cache`` directory (``python -m
-    twistwalk._numba_cache ship`` copies the user cache there after a warm run,
-    before building the wheel), its files are copied into the user cache
-    directory where missing: a fresh install on a machine with the same CPU
-    starts without compiling.
+    ``twistwalk/_kernel_cache.zip`` (built by ``python -m twistwalk._ship_kernels
+    ship``; a manifest gives the numba version, the Python cache tag, the machine,
+    the CPU name and the hash of every source file) holds the portable kernels of the
+    default scenarios. :func:`install_shipped_cache` unpacks it into the user cache
+    directory once per archive, when the manifest matches the running interpreter:
+    a fresh install starts without compiling. Anything else compiles, with the
+    notice.
 Cold notice
     :func:`announce_compile` prints ``compiling kernels (first run only, about N
     s)…`` once per process, before the first compile, when a kernel has no cache
-    index on disk yet.
+    entry for this CPU on disk yet.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
-import shutil
+import platform
 import sys
-from collections.abc import Iterable, Sequence
-from pathlib import Path
+from collections.abc import Iterable, Mapping
+from pathlib import Path, PurePosixPath
 from typing import Any, TextIO
 
 __all__ = [
     "COLD_COMPILE_S",
+    "MANIFEST_NAME",
     "PACKAGE_DIR",
-    "SHIPPED_CACHE_DIR",
+    "PORTABLE_CPU_NAME",
+    "SHIPPED_ARCHIVE",
     "announce_compile",
     "cache_is_warm",
     "configure_cache_dir",
     "install_shipped_cache",
-    "main",
+    "manifest_mismatch",
+    "read_manifest",
+    "running_environment",
+    "source_sha256",
 ]
 
-#: Cold compile of the simulator and controller kernels: 90-117 s measured on a loaded
-#: 2-core machine.
-COLD_COMPILE_S = 100
+#: Cold compile of the simulator and controller kernels for the portable CPU: 46 s
+#: measured on an idle 2-core machine, up to 117 s under load (host CPU).
+COLD_COMPILE_S = 60
 #: The ``twistwalk`` package directory.
 PACKAGE_DIR = Path(__file__).resolve().parent
-#: Kernel cache shipped inside the package (module docstring).
-SHIPPED_CACHE_DIR = PACKAGE_DIR / "_kernel_cache"
+#: The portable kernels shipped inside the package (module docstring).
+SHIPPED_ARCHIVE = PACKAGE_DIR / "_kernel_cache.zip"
+#: The archive member describing what the kernels were built for.
+MANIFEST_NAME = "manifest.json"
+#: numba's CPU name for code that runs on every CPU of the architecture.
+PORTABLE_CPU_NAME = "generic"
+_CACHE_SUFFIXES = (".nbi", ".nbc")
 _announced = False
 
 
@@ -61,15 +82,21 @@ def _user_cache_dir() -> Path:
 
 
 def configure_cache_dir() -> Path:
-    """Set ``NUMBA_CACHE_DIR`` (unless set), register the package locator; return the dir."""
+    """Set ``NUMBA_CACHE_DIR`` and the portable CPU (unless set), unpack the shipped kernels.
+
+    Returns the cache directory.
+    """
     current = os.environ.get("NUMBA_CACHE_DIR")
     path = Path(current) if current else _user_cache_dir()
     if not current:
         os.environ["NUMBA_CACHE_DIR"] = str(path)
-        if "numba" in sys.modules:  # numba read its configuration already: re-read it
-            from numba.core import config
+    if "NUMBA_CPU_NAME" not in os.environ and "numba" not in sys.modules:
+        # once numba's CPU target exists its CPU cannot change: only before numba's import
+        os.environ["NUMBA_CPU_NAME"] = PORTABLE_CPU_NAME
+    if not current and "numba" in sys.modules:  # numba read its configuration: re-read it
+        from numba.core import config
 
-            config.reload_config()
+        config.reload_config()
     _register_locator()
     install_shipped_cache(path)
     return path
@@ -108,29 +135,96 @@ def _register_locator() -> None:
     locators.insert(0, PackageLocator)
 
 
-def install_shipped_cache(user_dir: Path) -> int:
-    """Copy the shipped kernel cache's files missing from ``user_dir``; return how many."""
-    if not SHIPPED_CACHE_DIR.is_dir():
+def running_environment() -> dict[str, str]:
+    """Return what a shipped kernel must have been built for: numba, Python, machine, CPU name."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        numba_version = version("numba")
+    except PackageNotFoundError:
+        numba_version = "none"
+    return {
+        "numba": numba_version,
+        "python_cache_tag": str(sys.implementation.cache_tag),
+        "machine": platform.machine(),
+        "system": platform.system(),
+        "cpu_name": os.environ.get("NUMBA_CPU_NAME", "host"),
+    }
+
+
+def read_manifest(archive: Path = SHIPPED_ARCHIVE) -> dict[str, Any] | None:
+    """Return the shipped archive's manifest, or None when there is no readable archive."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(archive) as zf:
+            return json.loads(zf.read(MANIFEST_NAME))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def manifest_mismatch(manifest: Mapping[str, Any], env: Mapping[str, str]) -> list[str]:
+    """Return where the shipped kernels differ from ``env``: "field: shipped != here"."""
+    return [
+        f"{key}: {manifest.get(key)} != {value}"
+        for key, value in env.items()
+        if manifest.get(key) != value
+    ]
+
+
+def install_shipped_cache(user_dir: Path, archive: Path | None = None) -> int:
+    """Unpack the shipped kernels into ``user_dir`` once per archive; return how many files.
+
+    Nothing is unpacked when there is no archive, when its manifest does not match
+    :func:`running_environment`, or when this archive was unpacked already (a marker
+    file named after its id). Files are written to a temporary name and renamed, so a
+    concurrent process never reads half a file; an unwritable directory unpacks
+    nothing (numba then compiles).
+    """
+    import zipfile
+
+    archive = SHIPPED_ARCHIVE if archive is None else archive
+    manifest = read_manifest(archive)
+    if manifest is None or manifest_mismatch(manifest, running_environment()):
         return 0
-    copied = 0
-    for src in SHIPPED_CACHE_DIR.rglob("*.nb[ic]"):
-        dest = user_dir / src.relative_to(SHIPPED_CACHE_DIR)
-        if dest.exists():
-            continue
-        try:
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dest)
-            copied += 1
-        except OSError:  # an unwritable cache dir: numba will compile
-            return copied
-    return copied
+    marker = user_dir / f".shipped-{manifest.get('id', 'unknown')}"
+    if marker.exists():
+        return 0
+    count = 0
+    try:
+        with zipfile.ZipFile(archive) as zf:
+            for name in zf.namelist():
+                rel = PurePosixPath(name)
+                if rel.suffix not in _CACHE_SUFFIXES or rel.is_absolute() or ".." in rel.parts:
+                    continue
+                dest = user_dir.joinpath(*rel.parts)
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                tmp = dest.with_name(f"{dest.name}.{os.getpid()}.tmp")
+                tmp.write_bytes(zf.read(name))
+                os.replace(tmp, dest)
+                count += 1
+        marker.write_text(json.dumps({k: v for k, v in manifest.items() if k != "sources"}) + "\n")
+    except (OSError, zipfile.BadZipFile):
+        return count
+    return count
+
+
+def source_sha256(path: Path) -> str:
+    """Return the hash numba stamps a cache index with (numba >= 0.61): sha256 of the bytes."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _has_entry_for_this_cpu(dispatcher: Any) -> bool:
+    index = dispatcher._cache._cache_file._load_index()  # {} when absent or stale
+    magic = dispatcher.targetctx.codegen().magic_tuple()
+    return any(key[1] == magic for key in index)
 
 
 def cache_is_warm(dispatchers: Iterable[Any]) -> bool:
-    """Whether every dispatcher has a cache index on disk (False if unknown)."""
+    """Whether every dispatcher has a valid cache entry for this CPU on disk (False if unknown)."""
     try:
-        return all(Path(d._cache._cache_file._index_path).exists() for d in dispatchers)
-    except AttributeError:  # a numba without these internals
+        return all(_has_entry_for_this_cpu(d) for d in dispatchers)
+    except (AttributeError, TypeError, IndexError, OSError):  # a numba without these internals
         return False
 
 
@@ -147,39 +241,3 @@ def announce_compile(dispatchers: Iterable[Any], stream: TextIO | None = None) -
     out.write(f"compiling kernels (first run only, about {COLD_COMPILE_S} s)\u2026\n")
     out.flush()
     return True
-
-
-def _warm() -> None:
-    """Compile the kernels of the default scenario (one short walk per law, with projection)."""
-    from twistwalk.gaitopt import load_default_reference
-    from twistwalk.model import load_biped
-    from twistwalk.pipeline import ScenarioOptions, run_scenario
-
-    biped, ref = load_biped(), load_default_reference()
-    for law, feasible in (("implicit", True), ("boundary-layer", False)):
-        run_scenario(biped, ref, ScenarioOptions(steps=1, law=law, contact_feasible=feasible))
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m twistwalk._numba_cache {warm,ship}``: compile, or copy the cache in."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    if args not in (["warm"], ["ship"]):
-        print("usage: python -m twistwalk._numba_cache {warm,ship}", file=sys.stderr)
-        return 2
-    user = Path(os.environ["NUMBA_CACHE_DIR"])
-    if args == ["warm"]:
-        _warm()
-        return 0
-    _warm()
-    src = user / PACKAGE_DIR.name
-    if SHIPPED_CACHE_DIR.exists():
-        shutil.rmtree(SHIPPED_CACHE_DIR)
-    shutil.copytree(src, SHIPPED_CACHE_DIR / PACKAGE_DIR.name,
-                    ignore=shutil.ignore_patterns("*.tmp", "*~"))  # fmt: skip
-    n = len(list(SHIPPED_CACHE_DIR.rglob("*.nb[ic]")))
-    print(f"shipped {n} cache files from {src} into {SHIPPED_CACHE_DIR}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -7,9 +7,17 @@ from types import SimpleNamespace
 import twistwalk._numba_cache as nc
 
 
-def _dispatcher(index_path):
+def _dispatcher(index_path, magic=("x86_64", "generic", "")):
+    """A stand-in for a numba dispatcher: an index file holding one entry for ``magic``."""
+
+    def load_index():
+        return {("sig", magic, ("h", "h")): "f.nbc"} if os.path.exists(index_path) else {}
+
     return SimpleNamespace(
-        _cache=SimpleNamespace(_cache_file=SimpleNamespace(_index_path=index_path))
+        _cache=SimpleNamespace(_cache_file=SimpleNamespace(_load_index=load_index)),
+        targetctx=SimpleNamespace(
+            codegen=lambda: SimpleNamespace(magic_tuple=lambda: ("x86_64", "generic", ""))
+        ),
     )
 
 
@@ -50,6 +58,13 @@ def test_unknown_numba_internals_count_as_cold():
     assert not nc.cache_is_warm([object()])
 
 
+def test_an_index_without_an_entry_for_this_cpu_counts_as_cold(tmp_path):
+    index = tmp_path / "f.nbi"
+    index.write_bytes(b"")
+    assert nc.cache_is_warm([_dispatcher(str(index))])
+    assert not nc.cache_is_warm([_dispatcher(str(index), magic=("x86_64", "skylake", "+avx"))])
+
+
 def test_kernel_cache_path_is_inside_the_package_not_the_install_path():
     """The package's kernels cache under <cache dir>/twistwalk/<subpackage> (any install)."""
     from numba.core import config
@@ -60,21 +75,3 @@ def test_kernel_cache_path_is_inside_the_package_not_the_install_path():
     for dispatcher, sub in ((step, "sim/_kernels"), (controller_call, "control/_kernels")):
         path = dispatcher._cache._cache_path
         assert path == os.path.join(config.CACHE_DIR, "twistwalk", *sub.split("/"))
-
-
-def test_shipped_cache_is_copied_where_missing(monkeypatch, tmp_path):
-    shipped = tmp_path / "shipped"
-    (shipped / "twistwalk" / "sim").mkdir(parents=True)
-    (shipped / "twistwalk" / "sim" / "a.nbi").write_bytes(b"new")
-    (shipped / "twistwalk" / "sim" / "b.nbc").write_bytes(b"new")
-    (shipped / "twistwalk" / "sim" / "c.txt").write_bytes(b"not a cache file")
-    user = tmp_path / "user"
-    (user / "twistwalk" / "sim").mkdir(parents=True)
-    (user / "twistwalk" / "sim" / "a.nbi").write_bytes(b"old")
-    monkeypatch.setattr(nc, "SHIPPED_CACHE_DIR", shipped)
-    assert nc.install_shipped_cache(user) == 1
-    assert (user / "twistwalk" / "sim" / "a.nbi").read_bytes() == b"old"  # kept
-    assert (user / "twistwalk" / "sim" / "b.nbc").read_bytes() == b"new"
-    assert not (user / "twistwalk" / "sim" / "c.txt").exists()
-    monkeypatch.setattr(nc, "SHIPPED_CACHE_DIR", tmp_path / "none")
-    assert nc.install_shipped_cache(user) == 0
