@@ -63,7 +63,9 @@ def _fresh_venv(tmp: str) -> str:
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     pip = [str(venv / "bin" / "pip"), "install", "-q", str(ROOT)]
-    subprocess.run(pip, check=True)
+    out = subprocess.run(pip, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        raise SystemExit(f"pip install . failed:\n{out.stderr[-2000:]}")
     print(f"fresh venv + pip install . : {time.perf_counter() - t0:.1f} s (not counted)")
     return str(venv / "bin" / "twistwalk")
 
