@@ -65,6 +65,8 @@ __all__ = [
     "format_summary_table",
     "format_walking_table",
     "has_boundary_layer",
+    "initial_error_least_time_s",
+    "initial_error_lines",
     "summarise",
     "summary_table_row",
     "verdict",
@@ -253,6 +255,7 @@ def summarise(
         },
         **{k: v for k, v in settling.items() if k not in _SETTLING_LATER},
         "tolerance_settling_from_start_s": list(steps[0].tolerance_settling_s) if steps else None,
+        "initial_error_direction": [float(x) for x in run.initial_error_direction],
         **_layer_entries(run, options),
         "impact_times_s": counted,
         "step_times_s": [s.duration_s for s in steps if s.ended_by_impact][: options.steps],
@@ -481,6 +484,72 @@ def authority_lines(authority: dict[str, Any] | None) -> list[str]:
     return lines
 
 
+def initial_error_least_time_s(e1_0_rad: Any, authority_rad_s2: Any) -> list[float | None]:
+    """Return the least time to remove each joint's initial error from rest, in seconds.
+
+    A joint whose error acceleration is bounded by its authority ``b_i`` (about the
+    reference's acceleration) removes ``|e1_i(0)|`` with ``e2_i(0) = 0`` in no less than
+    the bang-bang time ``2 sqrt(|e1_i(0)| / b_i)``: accelerate at ``b_i`` for half the
+    way, brake for the other half. 0 without error, None without a finite authority
+    (then no bound), ``inf`` with zero authority and an error.
+    """
+    e = np.abs(np.asarray(e1_0_rad, dtype=float))
+    b = [None if v is None else float(v) for v in authority_rad_s2]
+    if e.shape != (len(b),):
+        raise ParameterError(
+            f"e1_0_rad has shape {e.shape}, expected ({len(b)},) like the authority"
+        )
+    out: list[float | None] = []
+    for ei, bi in zip(e, b, strict=True):
+        if ei == 0.0:
+            out.append(0.0)
+        elif bi is None or not np.isfinite(bi):
+            out.append(None)
+        else:
+            out.append(float("inf") if bi <= 0.0 else float(2.0 * np.sqrt(ei / bi)))
+    return out
+
+
+def initial_error_lines(summary: dict[str, Any]) -> list[str]:
+    """Return the printed lines on the initial error (none without ``--initial-error``).
+
+    The tolerance settling from t = 0 per joint next to T^d, the certificate's worst case
+    and, with the foot's authority in the summary, the least time the authority allows
+    (:func:`initial_error_least_time_s`): where it exceeds T^d, no control inside the
+    authority box (the acceleration every sample of the reference admits) settles that
+    joint within T^d from this start.
+    """
+    rad = summary["scenario"].get("initial_error_rad") or 0.0
+    if rad <= 0.0:
+        return []
+    td = summary["settling_time_s_requested"]
+    direction = summary.get("initial_error_direction") or []
+    cert = (summary.get("tuning") or {}).get("certificate") or {}
+    worst = cert.get("worst_case_s")
+    lines = [
+        f"initial error: max |e1(0)| = {rad:g} rad, direction "
+        + " ".join(f"{d:+g}" for d in direction) + "; tolerance settling from t = 0 per "
+        "joint (s): " + _joint_values(summary["tolerance_settling_from_start_s"] or [],
+                                      lambda v: "never" if v is None else f"{v:.3f}")
+        + f"; T^d = {td} s"
+        + ("" if worst is None else f"; the certificate's worst case from |e(0)| <= r0: "
+           f"{worst:.3g} s"),
+    ]  # fmt: skip
+    auth = (summary.get("authority") or {}).get("authority") or {}
+    b = auth.get("per_joint_rad_s2")
+    if b is None or len(direction) != len(b):
+        return lines
+    least = initial_error_least_time_s(rad * np.asarray(direction, dtype=float), b)
+    over = [name for name, t in zip(STANCE_JOINTS, least, strict=True) if t is not None and t > td]
+    lines.append(
+        "least time to remove it at the foot's authority, 2 sqrt(|e1_i(0)| / b_i) (s): "
+        + _joint_values(least, lambda v: "-" if v is None else f"{v:.3g}")
+        + (f"; above T^d on {', '.join(over)}: no control inside the authority box settles "
+           "it within T^d from this start" if over else "; within T^d on every joint")
+    )  # fmt: skip
+    return lines
+
+
 def _adapted_gain_lines(gains: dict[str, Any]) -> list[str]:
     if "mu1_per_joint" not in gains:
         return []
@@ -517,6 +586,7 @@ def format_summary_table(
         f"{'post-imp':>8} {'layer s':>6} {'left':>5}  tolerance settling per joint (s)",
     ]
     lines += [_step_line(st) for st in s["steps"]]
+    lines += initial_error_lines(s)
     lines += _run_lines(s)
     lines.append(f"verdict: {s['verdict']}")
     if comparison:
