@@ -71,7 +71,16 @@ def test_the_registry_holds_each_law_once():
         for n in CONTROLLERS
         if n != "zmp-remedy"  # paper-cf with the ZMP margin fixed
     ]
-    assert len(keys) == len(set(keys)) == 11
+    assert len(keys) == len(set(keys)) == 12
+
+
+def test_the_featured_controller_is_simulate_s_default_and_refuses_its_fields_as_axes():
+    from twistwalk.featured import FEATURED
+
+    assert controller("featured").overrides(NOMINAL) == FEATURED
+    assert FEATURED["authority_gains"] is True and FEATURED["dt_s"] == 2e-4
+    with pytest.raises(SpecError, match="dt_s is set by controller 'featured'"):
+        small(controllers=["featured"], grid={"dt_s": [1e-3]})
 
 
 def test_hash_changes_with_the_spec_and_run_ids_with_the_run():
@@ -117,7 +126,8 @@ def test_toml_file_round_trip(tmp_path):
         (
             {"controllers": ["nope"]},
             "controller 'nope' is not registered (known: bl-1e-2, bl-1e-2-cf, bl-1e-3, "
-            "bl-1e-3-cf, implicit, implicit-cf, paper, paper-cf, pd, sign, sign-cf, zmp-remedy)",
+            "bl-1e-3-cf, featured, implicit, implicit-cf, paper, paper-cf, pd, sign, sign-cf, "
+            "zmp-remedy)",
         ),
         (
             {"grid": {"push_phase": [0.1], "push_start_s": [1.0]}},

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from twistwalk.campaign.errors import SpecError
+from twistwalk.featured import FEATURED
 
 __all__ = [
     "CONTROLLERS",
@@ -103,6 +104,10 @@ def _remedy(nominal: Mapping[str, float]) -> dict[str, Any]:
             "zmp_margin_m": 0.01}  # fmt: skip
 
 
+def _featured(nominal: Mapping[str, float]) -> dict[str, Any]:
+    return dict(FEATURED)
+
+
 def _pd(nominal: Mapping[str, float]) -> dict[str, Any]:
     g = pd_gains(nominal["mu1"], nominal["mu2"], nominal["boundary_layer"])
     return {
@@ -155,7 +160,7 @@ LAW_ENTRIES: dict[str, tuple[str, float, bool, str]] = {
                  "implicit (backward-Euler) twisting, h = dt, no projection"),
     "implicit-cf": ("implicit", PAPER_LAYER, True,
                     "implicit twisting with the contact-feasible projection "
-                    "(the default of `twistwalk simulate`)"),
+                    "(the rules' gains, the spec's h)"),
 }  # fmt: skip
 
 for _name, (_l, _eps, _cf, _desc) in LAW_ENTRIES.items():
@@ -165,6 +170,12 @@ register_controller(
     "the paper's law with the contact-feasible projection at ZMP margin 0.01 m (as paper-cf, "
     "with the margin fixed; it replaces the ZMP-aware stance-ankle bound, issue 12)",
     _remedy,
+)
+register_controller(
+    "featured",
+    "the featured controller, the default of `twistwalk simulate` (twistwalk/featured.py: "
+    "implicit twisting, projection, stance-ankle gains adapted to the authority, its h)",
+    _featured,
 )
 register_controller(
     "pd",
