@@ -63,6 +63,19 @@ def test_fall_banner_shows_from_the_fall_or_from_the_last_recorded_frame():
     assert fall_banner(None, "") == "FELL"
 
 
+def test_the_step_shown_is_held_after_a_fall():
+    """A touch of the falling robot may count as a landing in run.npz; the view holds the step."""
+    samples = np.linspace(0.0, 1.5, 16)
+    steps = (samples >= 0.55).astype(int) + (samples >= 1.25).astype(int)  # "step 3" while falling
+    t = np.array([0.0, 0.6, 1.0, 1.3, 1.5])
+    zero = np.zeros((5, 2))
+    fell = run_texts("r", t, 1.5, zero, steps, samples, fell=True, fall_time_s=1.0)
+    assert [line.split(" · ")[1] for line in fell.lines] == ["step 1", "step 2", "step 2",
+                                                             "step 2", "step 2"]  # fmt: skip
+    walked = run_texts("r", t, 1.5, zero, steps, samples, fell=False, fall_time_s=1.0)
+    assert walked.lines[-1].endswith("step 3")
+
+
 def test_inject_overlay_puts_the_script_before_the_end_of_the_body():
     page = inject_overlay("<html><body><p>x</p></body></html>")
     assert page.startswith("<html><body><p>x</p><script>")

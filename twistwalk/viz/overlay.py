@@ -100,7 +100,9 @@ def run_texts(
         Hip force of each frame, shape (m, 2).
     step_index, sample_time_s : np.ndarray, optional
         0-based step of each recorded sample and the sample times; the step shown
-        is ``step_index + 1`` of the last sample at or before the frame time.
+        is ``step_index + 1`` of the last sample at or before the frame time, held
+        after a fall at the step of the fall (the controller may count a touch of
+        the falling robot as a landing).
     fell, fall_time_s, fall_reason
         The run's fall (``summary.json``). The banner shows from the first frame
         at or after ``fall_time_s``, and at the latest from the last recorded
@@ -112,6 +114,10 @@ def run_texts(
     if step_index is not None and sample_time_s is not None:
         idx = np.searchsorted(np.asarray(sample_time_s), t + 1e-9, side="right") - 1
         steps = np.asarray(step_index)[np.clip(idx, 0, len(step_index) - 1)] + 1
+        if fell and fall_time_s is not None:  # the falling robot's touches are no steps: hold
+            k_fall = np.searchsorted(np.asarray(sample_time_s), fall_time_s + 1e-9, "right") - 1
+            held = int(np.asarray(step_index)[int(np.clip(k_fall, 0, len(step_index) - 1))]) + 1
+            steps = np.where(t > fall_time_s + 1e-9, held, steps)
     lines = []
     for k, tk in enumerate(t):
         parts = [f"t = {tk:.3f} s"]
