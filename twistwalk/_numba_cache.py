@@ -6,13 +6,17 @@ Cache directory
     ``$XDG_CACHE_HOME/twistwalk/numba`` (default ``~/.cache/twistwalk/numba``),
     unless the variable is already set: from a wheel install the package's
     ``__pycache__`` may not be writable.
-Install-independent cache files
+Install-independent cache files, keyed by every kernel source
     numba names a function's cache sub-directory after the absolute path of its
     source directory, so each install (each venv) would compile anew. Our
     locator (:class:`PackageLocator`, first in numba's list for the files of this
-    package) uses the path inside the package instead (``twistwalk/sim/_kernels``);
-    numba's own checks still apply (the source file's content hash from numba
-    0.61 on, numba's version, the CPU), so a stale or foreign entry is ignored.
+    package) uses the path inside the package instead, under a directory named
+    after the hash of every kernel source and of the modules they import
+    (:data:`KERNEL_SOURCES`, ``kernels-<digest>/twistwalk/sim/_kernels``): numba
+    checks only the hash of a function's own file, so a kernel that inlines a
+    function of another file would otherwise keep running that file's old code
+    after it changed. numba's own checks still apply (the source file's content
+    hash from numba 0.61 on, numba's version, the CPU).
 Portable kernels
     Unless ``NUMBA_CPU_NAME`` is set (or numba was imported before twistwalk), the
     kernels are compiled for numba's ``generic`` CPU of the architecture
@@ -23,9 +27,10 @@ Portable kernels
 Shipped kernels
     ``twistwalk/_kernel_cache.zip`` (built by ``python -m twistwalk._ship_kernels
     ship``; a manifest gives the numba version, the Python cache tag, the machine,
-    the CPU name and the hash of every source file) holds the portable kernels of the
-    default scenarios. :func:`install_shipped_cache` unpacks it into the user cache
-    directory once per archive, when the manifest matches the running interpreter:
+    the CPU name, the kernel digest and the hash of every source file) holds the
+    portable kernels of the default scenarios. :func:`install_shipped_cache` unpacks
+    it into the user cache directory once per archive, when the manifest matches the
+    running interpreter and the sources:
     a fresh install starts without compiling. Anything else compiles, with the
     notice.
 Cold notice
@@ -36,6 +41,7 @@ Cold notice
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -55,6 +61,9 @@ __all__ = [
     "cache_is_warm",
     "configure_cache_dir",
     "install_shipped_cache",
+    "kernel_cache_subdir",
+    "kernel_sources_digest",
+    "KERNEL_SOURCES",
     "manifest_mismatch",
     "read_manifest",
     "running_environment",
@@ -73,12 +82,55 @@ MANIFEST_NAME = "manifest.json"
 #: numba's CPU name for code that runs on every CPU of the architecture.
 PORTABLE_CPU_NAME = "generic"
 _CACHE_SUFFIXES = (".nbi", ".nbc")
+#: The package files (relative to it) that the compiled kernels are made of: every module
+#: with ``cache=True`` kernels and every twistwalk module they import (their constants are
+#: compiled in). ``tests/sim/test_kernel_cache.py`` checks that the list is complete.
+KERNEL_SOURCES: tuple[str, ...] = (
+    "control/_kernels/__init__.py",
+    "control/_kernels/dynamics.py",
+    "control/_kernels/layout.py",
+    "control/_kernels/packed.py",
+    "control/_kernels/qp.py",
+    "control/_kernels/walking.py",
+    "errors.py",
+    "model/biped.py",
+    "model/conventions.py",
+    "model/feet.py",
+    "model/symbolic.py",
+    "model/urdf.py",
+    "sim/_kernels/__init__.py",
+    "sim/_kernels/kinematics.py",
+    "sim/_kernels/layout.py",
+    "sim/_kernels/linalg.py",
+    "sim/_kernels/modes.py",
+    "sim/_kernels/pgs.py",
+    "sim/_kernels/stages.py",
+    "sim/contact.py",
+    "sim/events.py",
+)
 _announced = False
 
 
 def _user_cache_dir() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "twistwalk" / "numba"
+
+
+def kernel_sources_digest(package_dir: Path = PACKAGE_DIR) -> str:
+    """Return the hash (16 hex digits) of the :data:`KERNEL_SOURCES` files of ``package_dir``."""
+    h = hashlib.sha256()
+    for rel in KERNEL_SOURCES:
+        path = package_dir / rel
+        h.update(rel.encode() + b"\0")
+        h.update(path.read_bytes() if path.is_file() else b"<missing>")
+        h.update(b"\0")
+    return h.hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=1)
+def kernel_cache_subdir() -> str:
+    """Return the directory of this package's kernels inside the cache directory."""
+    return f"kernels-{kernel_sources_digest()}"
 
 
 def configure_cache_dir() -> Path:
@@ -121,7 +173,8 @@ def _register_locator() -> None:
 
         @classmethod
         def get_suitable_cache_subpath(cls, py_file: str) -> str:
-            return str(Path(py_file).resolve().parent.relative_to(PACKAGE_DIR.parent))
+            inside = Path(py_file).resolve().parent.relative_to(PACKAGE_DIR.parent)
+            return str(Path(kernel_cache_subdir()) / inside)
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
@@ -149,6 +202,7 @@ def running_environment() -> dict[str, str]:
         "machine": platform.machine(),
         "system": platform.system(),
         "cpu_name": os.environ.get("NUMBA_CPU_NAME", "host"),
+        "kernel_digest": kernel_sources_digest(),
     }
 
 
@@ -187,6 +241,7 @@ def install_shipped_cache(user_dir: Path, archive: Path | None = None) -> int:
     manifest = read_manifest(archive)
     if manifest is None or manifest_mismatch(manifest, running_environment()):
         return 0
+    user_dir = user_dir / kernel_cache_subdir()
     marker = user_dir / f".shipped-{manifest.get('id', 'unknown')}"
     if marker.exists():
         return 0

@@ -32,6 +32,7 @@ from twistwalk._numba_cache import (
     PACKAGE_DIR,
     PORTABLE_CPU_NAME,
     SHIPPED_ARCHIVE,
+    kernel_cache_subdir,
     read_manifest,
     running_environment,
     source_sha256,
@@ -54,7 +55,8 @@ def warm() -> None:
     biped, ref = load_biped(), load_default_reference()
     for opts in (
         featured_options(steps=1),
-        featured_options(steps=1, contact_feasible=False),
+        featured_options(steps=1, contact_feasible=False, dcm_barrier=False),
+        featured_options(steps=1, dcm_barrier=False),
         ScenarioOptions(steps=1),
         ScenarioOptions(steps=1, law="implicit", contact_feasible=True),
     ):
@@ -85,9 +87,10 @@ def stale_sources(manifest: dict, package_root: Path = PACKAGE_DIR.parent) -> li
 
 def build_archive(cache_dir: Path, archive: Path = SHIPPED_ARCHIVE) -> dict:
     """Zip the package's cache files under ``cache_dir`` with their manifest; return it."""
-    root = cache_dir / PACKAGE_DIR.name
+    base = cache_dir / kernel_cache_subdir()
+    root = base / PACKAGE_DIR.name
     members = sorted(
-        p.relative_to(cache_dir).as_posix() for p in root.rglob("*") if p.suffix in (".nbi", ".nbc")
+        p.relative_to(base).as_posix() for p in root.rglob("*") if p.suffix in (".nbi", ".nbc")
     )
     if not members:
         raise FileNotFoundError(f"no numba cache files under {root}: run 'warm' first")
@@ -99,7 +102,7 @@ def build_archive(cache_dir: Path, archive: Path = SHIPPED_ARCHIVE) -> dict:
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_LZMA) as zf:
         for name in members:  # fixed timestamps: the same kernels give the same archive
             info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
-            zf.writestr(info, (cache_dir / name).read_bytes(), compress_type=zipfile.ZIP_LZMA)
+            zf.writestr(info, (base / name).read_bytes(), compress_type=zipfile.ZIP_LZMA)
         zf.writestr(
             zipfile.ZipInfo(MANIFEST_NAME, (1980, 1, 1, 0, 0, 0)),
             json.dumps(manifest, indent=1, sort_keys=True),

@@ -628,6 +628,19 @@ def _add_simulate_controller(p: argparse.ArgumentParser) -> None:
                       + (" (default)" if _DEFAULTS["authority_gains"] else ""))
     auth.add_argument("--no-authority-gains", dest="authority_gains", action="store_false",
                       help="the tuned gains on every joint")
+    bal = p.add_mutually_exclusive_group()
+    bal.add_argument("--dcm-barrier", dest="dcm_barrier", action="store_true", default=None,
+                     help="add the balance barrier to the projection: keep the capture point "
+                     "x_c + xdot_c/omega within --dcm-band-m of the reference's, so that the "
+                     "joints remove their errors no faster than the stance foot can balance "
+                     "(needs the projection)"
+                     + (" (default with the projection)" if _DEFAULTS["dcm_barrier"] else ""))
+    bal.add_argument("--no-dcm-barrier", dest="dcm_barrier", action="store_false",
+                     help="the projection's contact and torque rows only")
+    p.add_argument("--dcm-band-m", dest="dcm_band", default=None, metavar="M",
+                   help="band beta of the balance barrier (m, default 0.02)")
+    p.add_argument("--dcm-rate", dest="dcm_rate", default=None, metavar="PER_S",
+                   help="rate k of the balance barrier (1/s, default 30)")
     p.add_argument("--zmp-margin-m", dest="zmp_margin", default="0.01", metavar="M",
                    help="ZMP margin of the contact-feasible projection (m, default 0.01)")
     p.add_argument("--initial-error", dest="initial_error", default="0", metavar="RAD",
@@ -678,7 +691,8 @@ _SIMULATE_FLAGS = {
     "push_duration_s": "--push-duration-s", "settling_time_s": "--settling-time", "r0": "--r0",
     "gains": "--gains", "boundary_layer": "--boundary-layer", "dt_s": "--dt",
     "zmp_margin_m": "--zmp-margin-m", "initial_error_rad": "--initial-error",
-    "tol_q_rad": "--tol-q", "tol_v_rad_s": "--tol-v",
+    "tol_q_rad": "--tol-q", "tol_v_rad_s": "--tol-v", "dcm_band_m": "--dcm-band-m",
+    "dcm_rate_1_s": "--dcm-rate",
 }  # fmt: skip
 
 
@@ -711,8 +725,20 @@ def _simulate_options(args: argparse.Namespace) -> object:
         "push_duration_s": args.push_duration, "settling_time_s": args.settling_time,
         "r0": args.r0, "gains": args.gains, "boundary_layer": args.boundary_layer,
         "dt_s": args.dt, "zmp_margin_m": args.zmp_margin, "initial_error_rad": args.initial_error,
-        "tol_q_rad": args.tol_q, "tol_v_rad_s": args.tol_v,
+        "tol_q_rad": args.tol_q, "tol_v_rad_s": args.tol_v, "dcm_band_m": args.dcm_band,
+        "dcm_rate_1_s": args.dcm_rate,
     }  # fmt: skip
+    if args.dcm_barrier and not args.contact_feasible:
+        raise ParameterError(
+            "--dcm-barrier needs the contact-feasible projection (its rows are added to it); "
+            "leave out --no-contact-feasible, or --dcm-barrier"
+        )
+    barrier = _DEFAULTS["dcm_barrier"] if args.dcm_barrier is None else args.dcm_barrier
+    dcm = {"dcm_barrier": bool(barrier and args.contact_feasible)}
+    if args.dcm_band is not None:
+        dcm["dcm_band_m"] = _number("--dcm-band-m", args.dcm_band)
+    if args.dcm_rate is not None:
+        dcm["dcm_rate_1_s"] = _number("--dcm-rate", args.dcm_rate)
     try:
         return ScenarioOptions(
             steps=int(steps),
@@ -733,6 +759,7 @@ def _simulate_options(args: argparse.Namespace) -> object:
             initial_error_rad=_number("--initial-error", args.initial_error),
             tol_q_rad=_number("--tol-q", args.tol_q),
             tol_v_rad_s=_number("--tol-v", args.tol_v),
+            **dcm,
         )
     except ParameterError as exc:
         if str(exc).startswith("--"):
@@ -809,7 +836,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     reference = _reference_arg(args.reference)
     runs = [options]
     if not args.no_compare:
-        runs.append(with_options(options, contact_feasible=not options.contact_feasible))
+        other_cf = not options.contact_feasible  # the barrier is rows of the projection
+        barrier = _DEFAULTS["dcm_barrier"] if args.dcm_barrier is None else args.dcm_barrier
+        runs.append(with_options(options, contact_feasible=other_cf,
+                                 dcm_barrier=bool(other_cf and barrier)))  # fmt: skip
     names = [_run_name(o) for o in runs]
     _check_simulate_work(args, options, reference, names)
     log = sys.stderr

@@ -66,7 +66,7 @@ def test_an_index_without_an_entry_for_this_cpu_counts_as_cold(tmp_path):
 
 
 def test_kernel_cache_path_is_inside_the_package_not_the_install_path():
-    """The package's kernels cache under <cache dir>/twistwalk/<subpackage> (any install)."""
+    """The kernels cache under <cache dir>/kernels-<digest>/twistwalk/<subpackage> (any install)."""
     from numba.core import config
 
     from twistwalk.control._kernels.walking import controller_call
@@ -74,4 +74,6 @@ def test_kernel_cache_path_is_inside_the_package_not_the_install_path():
 
     for dispatcher, sub in ((step, "sim/_kernels"), (controller_call, "control/_kernels")):
         path = dispatcher._cache._cache_path
-        assert path == os.path.join(config.CACHE_DIR, "twistwalk", *sub.split("/"))
+        assert path == os.path.join(
+            config.CACHE_DIR, nc.kernel_cache_subdir(), "twistwalk", *sub.split("/")
+        )

@@ -5,6 +5,7 @@ sources it was built from; a fresh cache directory is checked to run the default
 from the shipped kernels with zero numba cache misses (no compile).
 """
 
+import ast
 import json
 import os
 import re
@@ -19,6 +20,7 @@ import twistwalk._numba_cache as nc
 import twistwalk._ship_kernels as ship
 
 ROOT = Path(__file__).resolve().parents[2]
+_KERNEL = re.compile(r"jit\([^)]*cache=True")  # a module holding cached numba kernels
 
 
 def _archive(path, manifest, members):
@@ -44,17 +46,18 @@ def test_archive_is_unpacked_once_and_only_its_cache_files(tmp_path):
     user = tmp_path / "user"
     user.mkdir()
     assert nc.install_shipped_cache(user, archive) == 2
+    user = user / nc.kernel_cache_subdir()  # under the digest of the kernel sources
     assert (user / "twistwalk/sim/_kernels/stages.step-89.py311.nbi").read_bytes() == b"index"
     assert not (user / "twistwalk/sim/notes.txt").exists()
     assert not (tmp_path / "outside.nbi").exists()
     assert (user / ".shipped-abc").exists()
     (user / "twistwalk/sim/_kernels/stages.step-89.py311.nbi").write_bytes(b"numba rewrote it")
-    assert nc.install_shipped_cache(user, archive) == 0  # once per archive id
+    assert nc.install_shipped_cache(user.parent, archive) == 0  # once per archive id
     assert (user / "twistwalk/sim/_kernels/stages.step-89.py311.nbi").read_bytes() == (
         b"numba rewrote it"
     )
     newer = _archive(tmp_path / "k2.zip", _matching_manifest(id="def"), members)
-    assert nc.install_shipped_cache(user, newer) == 2  # a new archive replaces its files
+    assert nc.install_shipped_cache(user.parent, newer) == 2  # a new archive replaces its files
 
 
 @pytest.mark.parametrize(
@@ -73,7 +76,7 @@ def test_archive_for_another_environment_is_not_unpacked(tmp_path, field, value)
         f"{field}: {value} != {nc.running_environment()[field]}"
     ]
     assert nc.install_shipped_cache(tmp_path, archive) == 0
-    assert not (tmp_path / "twistwalk").exists()
+    assert not (tmp_path / nc.kernel_cache_subdir()).exists()
 
 
 def test_no_archive_or_a_broken_one_unpacks_nothing(tmp_path):
@@ -110,12 +113,52 @@ def test_shipped_kernels_are_built_from_the_current_sources():
     assert manifest is not None, "no twistwalk/_kernel_cache.zip: run the ship command"
     assert manifest["cpu_name"] == nc.PORTABLE_CPU_NAME
     assert ship.stale_sources(manifest) == []
+    assert manifest["kernel_digest"] == nc.kernel_sources_digest()
     cached_modules = {
         p.relative_to(ROOT).as_posix()
         for p in (ROOT / "twistwalk").rglob("*.py")
-        if re.search(r"cache=True", p.read_text())
+        if _KERNEL.search(p.read_text())
     }
     assert cached_modules <= set(manifest["sources"])
+
+
+def _twistwalk_imports(path: Path) -> set[str]:
+    """The package files (relative to twistwalk/) that ``path`` imports from twistwalk."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("twistwalk"):
+            base = ROOT / node.module.replace(".", "/")
+            names = [base.with_suffix(".py"), base / "__init__.py"]
+            names += [base / f"{a.name}.py" for a in node.names]
+            out |= {p.relative_to(ROOT / "twistwalk").as_posix() for p in names if p.is_file()}
+    return out
+
+
+def test_kernel_sources_hold_every_kernel_module_and_what_it_imports():
+    pkg = ROOT / "twistwalk"
+    todo = [
+        p.relative_to(pkg).as_posix() for p in pkg.rglob("*.py") if _KERNEL.search(p.read_text())
+    ]
+    seen: set[str] = set()
+    while todo:
+        rel = todo.pop()
+        if rel not in seen:
+            seen.add(rel)
+            todo += sorted(_twistwalk_imports(pkg / rel))
+    assert seen <= set(nc.KERNEL_SOURCES), sorted(seen - set(nc.KERNEL_SOURCES))
+
+
+def test_the_kernel_digest_changes_with_any_kernel_source(tmp_path):
+    for rel in nc.KERNEL_SOURCES:
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("x = 1\n")
+    before = nc.kernel_sources_digest(tmp_path)
+    assert nc.kernel_sources_digest(tmp_path) == before
+    for rel in ("control/_kernels/walking.py", "model/conventions.py"):  # not the caller's file
+        (tmp_path / rel).write_text("x = 2\n")
+        after = nc.kernel_sources_digest(tmp_path)
+        assert after != before
+        before = after
 
 
 _PROBE = """
@@ -147,4 +190,5 @@ def test_a_fresh_cache_runs_the_default_scenarios_without_compiling(tmp_path):
     stats = json.loads(out.stdout.strip().splitlines()[-1])
     assert stats["misses"] == 0 and stats["hits"] > 0, stats
     assert "compiling kernels" not in out.stderr
-    assert (tmp_path / "twistwalk" / "numba" / f".shipped-{manifest['id']}").exists()
+    kernels = tmp_path / "twistwalk" / "numba" / nc.kernel_cache_subdir()
+    assert (kernels / f".shipped-{manifest['id']}").exists()

@@ -113,8 +113,22 @@ def _controller_entry(options: ScenarioOptions) -> dict[str, Any]:
         "boundary_layer": options.boundary_layer,
         "zmp_margin_m": options.zmp_margin_m,
         "contact_feasible": options.contact_feasible,
-        "remedy": "contact-feasible projection" if options.contact_feasible else None,
+        "remedy": _remedy_label(options),
+        "dcm_barrier": options.dcm_barrier,
+        "dcm_band_m": options.dcm_band_m if options.dcm_barrier else None,
+        "dcm_rate_1_s": options.dcm_rate_1_s if options.dcm_barrier else None,
     }
+
+
+def _remedy_label(options: ScenarioOptions) -> str | None:
+    if not options.contact_feasible:
+        return None
+    if options.dcm_barrier:
+        return (
+            f"contact-feasible projection with the balance barrier (band "
+            f"{options.dcm_band_m:g} m, rate {options.dcm_rate_1_s:g} 1/s)"
+        )
+    return "contact-feasible projection"
 
 
 def _pgs_entry(sim: SimResult) -> dict[str, Any]:
@@ -323,6 +337,41 @@ def _settling_parts(summary: dict[str, Any]) -> list[str]:
     return []
 
 
+def _initial_error_parts(summary: dict[str, Any]) -> list[str]:
+    """Return the settling from t = 0 of a run started with an initial error (none without)."""
+    rad = summary["scenario"].get("initial_error_rad") or 0.0
+    start = summary.get("tolerance_settling_from_start_s")
+    if rad <= 0.0 or not start:
+        return []
+    td = summary["settling_time_s_requested"]
+    late = [(n, t) for n, t in zip(STANCE_JOINTS, start, strict=True) if t is None or t > td]
+    text = (
+        f"from the initial error of {rad:g} rad, {len(start) - len(late)} of {len(start)} joints "
+        f"settled to tolerance within T^d = {td} s"
+    )
+    if late:
+        text += (
+            " (not: "
+            + ", ".join(
+                f"{n} {'never before the first impact' if t is None else f'{t:.3f} s'}"
+                for n, t in late
+            )
+            + ")"
+        )
+    least = summary.get("initial_error_least_time_s")
+    if least:
+        over = [
+            (n, t) for n, t in zip(STANCE_JOINTS, least, strict=True) if t is not None and t > td
+        ]
+        if over:
+            text += (
+                "; inside the foot's authority box it takes at least "
+                + ", ".join(f"{t:.3f} s on {n}" for n, t in over)
+                + " (2 sqrt(|e1(0)| / b))"
+            )
+    return [text]
+
+
 def verdict(summary: dict[str, Any]) -> str:
     """One plain sentence on the run (settling: the tolerance settling, module docstring)."""
     n, req = summary["steps_completed"], summary["steps_requested"]
@@ -338,6 +387,7 @@ def verdict(summary: dict[str, Any]) -> str:
     else:
         parts.append(f"walked all {req} steps")
     parts += _settling_parts(summary)
+    parts += _initial_error_parts(summary)
     adapted = summary["gains"].get("adapted_joints")
     if adapted:
         parts.append(
@@ -539,7 +589,9 @@ def initial_error_lines(summary: dict[str, Any]) -> list[str]:
     b = auth.get("per_joint_rad_s2")
     if b is None or len(direction) != len(b):
         return lines
-    least = initial_error_least_time_s(rad * np.asarray(direction, dtype=float), b)
+    least = summary.get("initial_error_least_time_s") or initial_error_least_time_s(
+        rad * np.asarray(direction, dtype=float), b
+    )
     over = [name for name, t in zip(STANCE_JOINTS, least, strict=True) if t is not None and t > td]
     lines.append(
         "least time to remove it at the foot's authority, 2 sqrt(|e1_i(0)| / b_i) (s): "

@@ -39,7 +39,12 @@ from twistwalk.model.conventions import STANCE_JOINTS
 from twistwalk.model.feet import foot_pitch_rad
 from twistwalk.pipeline.analysis import StepReport, step_reports
 from twistwalk.pipeline.records import RunRecord, record_run
-from twistwalk.pipeline.report import has_boundary_layer, summarise
+from twistwalk.pipeline.report import (
+    has_boundary_layer,
+    initial_error_least_time_s,
+    summarise,
+    verdict,
+)
 from twistwalk.sim.events import FallDetector
 from twistwalk.sim.result import SimResult
 from twistwalk.sim.stepper import DEFAULT_DT_S, DEFAULT_FRICTION, ExternalForce, Simulator
@@ -590,9 +595,7 @@ class _Progress:
             self.bar.update(round(end_s - self.last, 6))
             self.bar.close()
         else:
-            self.stream.write(
-                f"  simulating: done, t = {end_s:.2f} / {self.total_s:.2f} s{tail}\n"
-            )
+            self.stream.write(f"  simulating: done, t = {end_s:.2f} / {self.total_s:.2f} s{tail}\n")
         self.stream.flush()
 
 
@@ -609,9 +612,7 @@ def _controller(
     )  # fmt: skip
 
 
-def dcm_barrier(
-    biped: Biped, reference: Reference, options: ScenarioOptions
-) -> DcmBarrier | None:
+def dcm_barrier(biped: Biped, reference: Reference, options: ScenarioOptions) -> DcmBarrier | None:
     """Return the balance barrier of the scenario (``options.dcm_barrier``), or None when off.
 
     ω from the reference's mean centre-of-mass height
@@ -709,7 +710,11 @@ def run_scenario(
         k_fall = int(round((res.fall_time_s - res.time_s[0]) / options.dt_s))
         run, res = _cut_record(run_full, k_fall + 1), _cut_sim(res, k_fall + 1)
     steps = step_reports(
-        run, options.dt_s, options.settling_time_s, options.tol_q_rad, options.tol_v_rad_s,
+        run,
+        options.dt_s,
+        options.settling_time_s,
+        options.tol_q_rad,
+        options.tol_v_rad_s,
         has_layer=has_boundary_layer(options),
     )
     summary = summarise(run, steps, res, options, tuning, reference)
@@ -718,10 +723,22 @@ def run_scenario(
     if auth is None:
         auth = authority_report(biped, reference, options, tuning, feasible=feasible_settling)
     summary["authority"] = auth
+    summary["initial_error_least_time_s"] = _initial_error_least_time(auth, options, direction)
     summary["events"] = events_entry(run)
+    summary["verdict"] = verdict(summary)  # again: with the authority's bound on the start
     return ScenarioResult(
         options, reference, res, log, tuning, run, steps, summary, wall, auth, run_full
     )
+
+
+def _initial_error_least_time(
+    auth: dict[str, Any], options: ScenarioOptions, direction: np.ndarray
+) -> list[float | None] | None:
+    """Least time to remove the initial error inside the authority box (None without one)."""
+    if options.initial_error_rad <= 0.0:
+        return None
+    e1_0 = options.initial_error_rad * np.asarray(direction, dtype=float)
+    return initial_error_least_time_s(e1_0, auth["authority"]["per_joint_rad_s2"])
 
 
 #: Time simulated after a detected fall (s) so that the fall can be seen (``run.npz``
