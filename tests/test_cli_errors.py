@@ -99,6 +99,13 @@ def test_memory_estimate_refuses_huge_runs(tmp_path, capsys):
         (["--settling-time", "0"], "--settling-time '0' must be a finite number > 0"),
         (["--dt", "0"], "--dt '0' must be a finite number > 0"),
         (["--max-memory-gb", "0"], "--max-memory-gb '0' must be a number > 0"),
+        (["--dcm-band-m", "-1"], "--dcm-band-m '-1' must be a finite number > 0"),
+        (["--dcm-rate", "x"], "--dcm-rate 'x' is not a number"),
+        (
+            ["--dcm-barrier", "--no-contact-feasible"],
+            "--dcm-barrier needs the contact-feasible projection (its rows are added to it); "
+            "leave out --no-contact-feasible, or --dcm-barrier",
+        ),
     ],
 )
 def test_simulate_options_checked_before_anything_is_printed(tmp_path, capsys, argv, message):

@@ -146,3 +146,22 @@ def test_simulate_records_the_authority_adapted_gains(tmp_path, capsys):
     summary = run_summary("b")
     assert "per-joint gains" not in format_summary_table(summary)
     assert "adapted" not in summary["verdict"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "barrier"),
+    [
+        ([], True),  # the featured default
+        (["--no-dcm-barrier"], False),
+        (["--dcm-barrier"], True),
+        (["--no-contact-feasible"], False),  # the barrier is rows of the projection
+    ],
+)
+def test_the_balance_barrier_follows_its_flag_and_the_projection(argv, barrier):
+    from twistwalk.cli import _simulate_options, build_parser
+
+    args = build_parser().parse_args(["simulate", *argv, "--dcm-band-m", "0.03"])
+    options = _simulate_options(args)
+    assert options.dcm_barrier is barrier
+    assert options.dcm_band_m == 0.03 and options.dcm_rate_1_s == 30.0
+    assert options.contact_feasible is ("--no-contact-feasible" not in argv)

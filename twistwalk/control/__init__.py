@@ -11,7 +11,8 @@
 * :mod:`~twistwalk.control.metrics`: torque total variation, tolerance settling
   times, whether the boundary layer was left.
 * :mod:`~twistwalk.control.feasible`: contact-feasible projection of a commanded
-  acceleration (:class:`FeasibleProjector`, DAQP);
+  acceleration (:class:`FeasibleProjector`, DAQP), with the balance barrier's
+  capture-point rows (:class:`DcmBarrier`);
 * :mod:`~twistwalk.control.authority`: acceleration authority of the foot along
   the reference and the smallest feasible T^d per joint.
 """
@@ -44,11 +45,13 @@ from twistwalk.control.certificate import (
 )
 from twistwalk.control.feasible import (
     ContactLimits,
+    DcmBarrier,
     FeasibleProjector,
     FeasibleSet,
     Projection,
     ProjectionStatus,
     contact_affine_map,
+    dcm_barrier_rows,
     feasible_set,
     project_acceleration,
 )
@@ -118,11 +121,13 @@ __all__ += [
     "step_of_sample",
     "tolerance_settling_times",
     "torque_total_variation_per_s",
+    "dcm_barrier_rows",
 ]
 __all__ += [
     "AccelerationAuthority",
     "AuthorityFit",
     "ContactLimits",
+    "DcmBarrier",
     "FeasibleProjector",
     "FeasibleSet",
     "FeasibleSettlingTime",
