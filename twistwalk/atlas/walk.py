@@ -115,7 +115,8 @@ def walking_markdown(rows: list[dict[str, Any]]) -> str:
     lines += [
         "",
         f"{walked} gaits walked, {fell} fell. Controller: implicit twisting law with the "
-        "contact-feasible projection (the `twistwalk simulate` defaults: "
+        "contact-feasible projection and its balance barrier (the `twistwalk simulate` "
+        "defaults: "
         "twistwalk.featured.FEATURED, h = 2e-4 s), 8 steps, hip push 50 N / 2.5 N at 1.08 s "
         "for 0.07 s, T^d = 0.5 s, gains (μ1, μ2 column) by the tuning rules for each gait, the "
         "stance ankle's adapted to the foot's authority (measured, not certified). "
