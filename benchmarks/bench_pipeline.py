@@ -1,8 +1,10 @@
 """Speed of the 8-step walking scenario's closed loop, next to MuJoCo's Python loop.
 
 The scenario (``run_scenario``: tuning reused, the simulation loop timed, best of
-``--repeats``) with the compiled walking controller, for the default controller
-(implicit twisting law + contact-feasible projection), without the projection,
+``--repeats``) with the compiled walking controller, for the featured controller
+(``twistwalk simulate``'s default: implicit law, projection with the balance barrier,
+adapted ankle gains, h = 2e-4 s), the implicit law with the projection at h = 1e-3 s
+(the default when issue 14 set the target), without the projection,
 and the paper's boundary-layer controller; the same default controller in Python
 (:class:`~twistwalk.control.walking.WalkingController`, the reference
 implementation) for comparison. Speed is steps of simulated time (h = 1e-3 s) per
@@ -21,7 +23,7 @@ from twistwalk.control.feasible import FeasibleProjector
 from twistwalk.control.walking import WalkingController
 from twistwalk.gaitopt import load_default_reference
 from twistwalk.model import load_biped
-from twistwalk.pipeline import ScenarioOptions, run_scenario, tune_for_scenario
+from twistwalk.pipeline import ScenarioOptions, featured_options, run_scenario, tune_for_scenario
 from twistwalk.pipeline.scenario import contact_limits
 from twistwalk.sim import ExternalForce, Simulator
 
@@ -68,8 +70,11 @@ def main() -> None:
     run_scenario(biped, ref, ScenarioOptions(steps=1, push=False), tuning=tuning)  # warm numba
     run_scenario(biped, ref, ScenarioOptions(steps=1, law="implicit", contact_feasible=True),
                  tuning=tuning)  # fmt: skip
+    featured = featured_options()
+    run_scenario(biped, ref, featured_options(steps=1), tuning=tuning)  # warm numba
     results = {}
     for label, opts in (
+        ("featured (simulate's default), push", featured),
         ("default (implicit + projection), push", default),
         ("implicit, no projection, push", ScenarioOptions(law="implicit")),
         ("paper controller (boundary layer), push", ScenarioOptions()),
@@ -87,10 +92,12 @@ def main() -> None:
         )
     py = max(_python_controller_sps(biped, ref, default, tuning) for _ in range(args.repeats))
     print(f"{'default, Python reference controller':<42} {py:7.0f} steps/s")
+    for key in ("featured (simulate's default), push", "default (implicit + projection), push"):
+        sps = results[key]
+        verdict = "MET" if sps >= TARGET_STEPS_S else "NOT MET"
+        print(f"target: {key.split(',')[0]} >= {TARGET_STEPS_S} steps/s: {sps:.0f} ({verdict})")
     sps = results["default (implicit + projection), push"]
-    verdict = "MET" if sps >= TARGET_STEPS_S else "NOT MET"
-    print(f"target: default controller >= {TARGET_STEPS_S} steps/s: {sps:.0f} ({verdict}); "
-          f"{sps / py:.1f}x the Python controller")  # fmt: skip
+    print(f"  implicit + projection: {sps / py:.1f}x the Python controller")
     mj = _mujoco_sps(biped, 20_000, args.repeats)
     if mj is None:
         print("MuJoCo not installed: no peer figure (pip install mujoco)")
