@@ -52,3 +52,25 @@ def test_no_lines_without_an_initial_error_and_no_bound_without_the_authority():
     assert initial_error_lines(_summary(0.0, [1.0] * 6)) == []
     no_auth = _summary(0.05, None)
     assert len(initial_error_lines(no_auth)) == 1
+
+
+def test_the_verdict_says_where_the_authority_leaves_Td_unguaranteed():
+    import copy
+
+    from twistwalk.model import load_biped
+    from twistwalk.pipeline import featured_options, run_scenario
+    from twistwalk.pipeline.report import verdict
+
+    s = run_scenario(load_biped(), None, featured_options(steps=1, dt_s=1e-3, push=False)).summary
+    rules = s["authority"]["smallest_settling_time"]["rules"]
+    assert rules["none_feasible_joints"] == ["stance_ankle", "stance_knee", "stance_hip"]
+    assert rules["settling_time_s"][3] == pytest.approx(0.386, abs=1e-3)  # swing hip
+    phrase = (
+        "no T^d can be guaranteed on stance_ankle, stance_knee, stance_hip inside the foot's "
+        "acceleration authority (tuning rules): their settling is measured, not promised"
+    )
+    assert phrase in s["verdict"]
+    all_fit = copy.deepcopy(s)
+    all_fit["authority"]["smallest_settling_time"]["rules"]["none_feasible_joints"] = []
+    assert "no T^d can be guaranteed" not in verdict(all_fit)
+    assert "certified" not in s["authority"]["smallest_settling_time"]  # only with --feasible

@@ -337,6 +337,19 @@ def _settling_parts(summary: dict[str, Any]) -> list[str]:
     return []
 
 
+def _guarantee_parts(summary: dict[str, Any]) -> list[str]:
+    """Return where the foot's authority leaves T^d unguaranteed (none without the authority)."""
+    auth = summary.get("authority") or {}
+    rules = (auth.get("smallest_settling_time") or {}).get("rules")
+    if not rules or not rules.get("none_feasible_joints"):
+        return []
+    return [
+        f"no T^d can be guaranteed on {', '.join(rules['none_feasible_joints'])} inside the "
+        "foot's acceleration authority (tuning rules): their settling is measured, not "
+        "promised"
+    ]
+
+
 def _initial_error_parts(summary: dict[str, Any]) -> list[str]:
     """Return the settling from t = 0 of a run started with an initial error (none without)."""
     rad = summary["scenario"].get("initial_error_rad") or 0.0
@@ -387,6 +400,7 @@ def verdict(summary: dict[str, Any]) -> str:
     else:
         parts.append(f"walked all {req} steps")
     parts += _settling_parts(summary)
+    parts += _guarantee_parts(summary)
     parts += _initial_error_parts(summary)
     adapted = summary["gains"].get("adapted_joints")
     if adapted:

@@ -431,8 +431,8 @@ def authority_report(
 
     Returns a JSON-ready dict: ``authority`` (:meth:`AccelerationAuthority.to_dict`),
     ``peak_rad_s2`` (μ1 + μ2), ``fits_per_joint`` and ``fits_box`` (per joint),
-    ``all_fit``; with ``feasible``, ``smallest_settling_time`` with the rules'
-    and the certificate's smallest T^d per joint inside the per-joint authority
+    ``all_fit`` and ``smallest_settling_time``: the rules' smallest T^d per joint
+    inside the per-joint authority, with ``feasible`` also the certificate's
     (:func:`feasible_settling_times`).
     """
     from twistwalk.control.authority import acceleration_authority
@@ -448,14 +448,17 @@ def authority_report(
         "fits_box": list(fit.box),
         "all_fit": fit.all_fit,
     }
-    if feasible:
-        out["smallest_settling_time"] = feasible_settling_times(
-            auth.per_joint_rad_s2, tuning["N"], options.r0
-        )
+    # the rules' smallest T^d is instant, the certificate's takes seconds: only with feasible
+    out["smallest_settling_time"] = feasible_settling_times(
+        auth.per_joint_rad_s2, tuning["N"], options.r0,
+        methods=("rules", "certified") if feasible else ("rules",),
+    )  # fmt: skip
     return out
 
 
-def feasible_settling_times(budget_rad_s2: Any, N: float, r0: float) -> dict[str, Any]:
+def feasible_settling_times(
+    budget_rad_s2: Any, N: float, r0: float, methods: tuple[str, ...] = ("rules", "certified")
+) -> dict[str, Any]:
     """Smallest T^d per joint inside ``budget_rad_s2``, rules and certificate (JSON-ready).
 
     Per method: :meth:`FeasibleSettlingTime.to_dict` plus ``paper_settling_time_s``,
@@ -468,7 +471,9 @@ def feasible_settling_times(budget_rad_s2: Any, N: float, r0: float) -> dict[str
     from twistwalk.model.conventions import STANCE_JOINTS
 
     out: dict[str, Any] = {}
-    for method, extra in (("rules", {}), ("certified", {"gain_rel_tol": 1e-3})):
+    extras = {"rules": {}, "certified": {"gain_rel_tol": 1e-3}}
+    for method in methods:
+        extra = extras[method]
         res = smallest_feasible_settling_time(
             budget_rad_s2, N, r0, method=method, rel_tol=0.05, **extra
         )
