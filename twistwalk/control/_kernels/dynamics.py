@@ -117,6 +117,19 @@ def point_state(
     out[0], out[1], out[2], out[3], out[4] = px, pz, vx, vz, th
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _body_com(chain: PlanarChain, f: np.ndarray, b: int) -> tuple[float, float, float, float]:
+    """Lever of body ``b``'s centre of mass in the world ``(dx, dz)`` and its position."""
+    th = f[_TH, b]
+    c = math.cos(th)
+    s = math.sin(th)
+    lx = chain.lever_xz[b, 0]
+    lz = chain.lever_xz[b, 1]
+    dx = c * lx + s * lz
+    dz = -s * lx + c * lz
+    return dx, dz, f[_X, b] + dx, f[_Z, b] + dz
+
+
 @njit(cache=True, error_model="numpy")
 def chain_dynamics(
     chain: PlanarChain, q: np.ndarray, v: np.ndarray, D: np.ndarray, C: np.ndarray,
@@ -141,15 +154,7 @@ def chain_dynamics(
         inertia = chain.inertia_yy[b]
         if m == 0.0 and inertia == 0.0:
             continue
-        th = f[_TH, b]
-        c = math.cos(th)
-        s = math.sin(th)
-        lx = chain.lever_xz[b, 0]
-        lz = chain.lever_xz[b, 1]
-        dx = c * lx + s * lz
-        dz = -s * lx + c * lz
-        cx = f[_X, b] + dx
-        cz = f[_Z, b] + dz
+        dx, dz, cx, cz = _body_com(chain, f, b)
         w = f[_W, b]
         abx = f[_AX, b] - w * w * dx
         abz = f[_AZ, b] - w * w * dz
@@ -193,15 +198,7 @@ def com_x_state(
         m = chain.mass_kg[b]
         if m == 0.0:
             continue
-        th = f[_TH, b]
-        c = math.cos(th)
-        s = math.sin(th)
-        lx = chain.lever_xz[b, 0]
-        lz = chain.lever_xz[b, 1]
-        dx = c * lx + s * lz
-        dz = -s * lx + c * lz
-        cx = f[_X, b] + dx
-        cz = f[_Z, b] + dz
+        dx, dz, cx, cz = _body_com(chain, f, b)
         w = f[_W, b]
         vx = 0.0
         ax = f[_AX, b] - w * w * dx
