@@ -406,7 +406,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
     "initial-error": {
         "name": "initial-error", "steps": 3,
-        "controllers": ["paper", "paper-cf", "implicit", "implicit-cf", "pd"],
+        "controllers": ["paper", "paper-cf", "implicit", "implicit-cf", "featured", "pd"],
         "description": "initial error max_i |e1_i(0)| 0-0.15 rad (e2(0) = 0), without and "
                        "with the paper's 50 N push",
         "grid": {"initial_error_rad": [0.0, 0.025, 0.05, 0.1, 0.15], "push": [False, True]},
