@@ -312,8 +312,8 @@ def _add_tune(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--feasible",
         action="store_true",
-        help="also the smallest T^d per joint that the rules and the certificate can "
-        "guarantee inside the acceleration authority of the foot",
+        help="also the smallest T^d per joint that the certificate can guarantee inside the "
+        "acceleration authority of the foot (a few seconds; the rules' is always reported)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_tune)
@@ -651,8 +651,9 @@ def _add_simulate_controller(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tol-v", dest="tol_v", default="1e-2", metavar="RAD_S",
                    help="tolerance of |e2| for the tolerance settling (default 1e-2)")
     p.add_argument("--feasible", action="store_true",
-                   help="also report the smallest T^d per joint that the rules and the "
-                   "certificate can guarantee inside the foot's acceleration authority")
+                   help="also report the smallest T^d per joint that the certificate can "
+                   "guarantee inside the foot's acceleration authority (a few seconds; the "
+                   "rules' is always reported)")
     p.add_argument("--no-compare", action="store_true",
                    help="do not run the same controller with/without the projection side by side")
 

@@ -184,4 +184,7 @@ def test_tune_reports_the_authority_fit_and_the_feasible_settling_times(capsys):
     main(argv)
     text = capsys.readouterr().out
     assert "stance_ankle" in text and "does NOT fit" in text
-    assert "smallest feasible T^d" not in text  # only with --feasible
+    # the rules' smallest T^d always (instant); the certificate's only with --feasible
+    assert "smallest feasible T^d (rules gains, r0 = 0.1)" in text
+    assert "no single T^d can be guaranteed" in text
+    assert "certified gains" not in text and "smallest feasible T^d (certified" not in text
