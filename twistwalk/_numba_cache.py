@@ -109,6 +109,8 @@ KERNEL_SOURCES: tuple[str, ...] = (
     "sim/events.py",
 )
 _announced = False
+#: Dispatchers found cached for this CPU, by id (held, so that an id is never reused).
+_warm: dict[int, Any] = {}
 
 
 def _user_cache_dir() -> Path:
@@ -289,7 +291,11 @@ def announce_compile(dispatchers: Iterable[Any], stream: TextIO | None = None) -
     Returns whether the line was printed by this call.
     """
     global _announced
-    if _announced or cache_is_warm(dispatchers):
+    pending = [d for d in dispatchers if id(d) not in _warm]
+    if _announced or not pending:
+        return False
+    if cache_is_warm(pending):  # checked once per dispatcher and process
+        _warm.update((id(d), d) for d in pending)
         return False
     _announced = True
     out = sys.stderr if stream is None else stream

@@ -713,6 +713,11 @@ def _flag_message(exc: Exception, flags: dict[str, str], texts: dict[str, str]) 
     return msg
 
 
+def _barrier_wanted(args: argparse.Namespace) -> bool:
+    """Whether the runs that project get the balance barrier (the flag, else the featured)."""
+    return bool(_DEFAULTS["dcm_barrier"] if args.dcm_barrier is None else args.dcm_barrier)
+
+
 def _simulate_options(args: argparse.Namespace) -> object:
     """ScenarioOptions of ``simulate`` (every check, flags named); nothing printed yet."""
     from twistwalk.errors import ParameterError
@@ -734,8 +739,7 @@ def _simulate_options(args: argparse.Namespace) -> object:
             "--dcm-barrier needs the contact-feasible projection (its rows are added to it); "
             "leave out --no-contact-feasible, or --dcm-barrier"
         )
-    barrier = _DEFAULTS["dcm_barrier"] if args.dcm_barrier is None else args.dcm_barrier
-    dcm = {"dcm_barrier": bool(barrier and args.contact_feasible)}
+    dcm = {"dcm_barrier": _barrier_wanted(args) and args.contact_feasible}
     if args.dcm_band is not None:
         dcm["dcm_band_m"] = _number("--dcm-band-m", args.dcm_band)
     if args.dcm_rate is not None:
@@ -838,9 +842,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     runs = [options]
     if not args.no_compare:
         other_cf = not options.contact_feasible  # the barrier is rows of the projection
-        barrier = _DEFAULTS["dcm_barrier"] if args.dcm_barrier is None else args.dcm_barrier
         runs.append(with_options(options, contact_feasible=other_cf,
-                                 dcm_barrier=bool(other_cf and barrier)))  # fmt: skip
+                                 dcm_barrier=other_cf and _barrier_wanted(args)))  # fmt: skip
     names = [_run_name(o) for o in runs]
     _check_simulate_work(args, options, reference, names)
     log = sys.stderr

@@ -40,6 +40,7 @@ def test_cache_dir_default_and_override(monkeypatch, tmp_path):
 
 def test_notice_printed_once_and_only_when_cold(monkeypatch, tmp_path):
     monkeypatch.setattr(nc, "_announced", False)
+    monkeypatch.setattr(nc, "_warm", {})
     warm = tmp_path / "f.nbi"
     warm.write_bytes(b"")
     out = io.StringIO()
@@ -52,6 +53,18 @@ def test_notice_printed_once_and_only_when_cold(monkeypatch, tmp_path):
     )
     assert not nc.announce_compile(cold, out)  # once per process
     assert out.getvalue().count("\n") == 1
+
+
+def test_a_dispatcher_found_warm_is_not_checked_again(monkeypatch, tmp_path):
+    monkeypatch.setattr(nc, "_announced", False)
+    monkeypatch.setattr(nc, "_warm", {})
+    index = tmp_path / "f.nbi"
+    index.write_bytes(b"")
+    d = _dispatcher(str(index))
+    assert not nc.announce_compile([d], io.StringIO())
+    index.unlink()  # would now count as cold, but it was found warm in this process
+    assert not nc.announce_compile([d], io.StringIO())
+    assert nc.announce_compile([_dispatcher(str(index))], io.StringIO())  # a new one is checked
 
 
 def test_unknown_numba_internals_count_as_cold():
