@@ -378,14 +378,15 @@ def test_noise_is_seeded():
 
 def test_noise_draw_order_is_fixed():
     """One standard_normal(14) per call: 7 for the angles, then 7 for the rates."""
-    q, v, _ = noisy_run(9, n_calls=5)
-    z = np.random.Generator(np.random.PCG64(9)).standard_normal((5, 14))
+    q, v, _ = noisy_run(9, n_calls=300)  # past the loop's block of draws
+    rng = np.random.Generator(np.random.PCG64(9))
+    z = np.array([rng.standard_normal(14) for _ in range(300)])
     assert np.array_equal(q[:, 2:], 0.01 * z[:, :7])
     assert np.array_equal(v[:, 2:], 0.2 * z[:, 7:])
     # the angle noise of a seed does not depend on whether the rates are noisy
     ctl = Recorder()
     loop = ParasiticLoop(ctl, ParasiticOptions(angle_noise_rad=0.01, seed=9), H)
-    drive(loop, 5, state=lambda k: (np.zeros(9), np.zeros(9)))
+    drive(loop, 300, state=lambda k: (np.zeros(9), np.zeros(9)))
     assert np.array_equal(np.array(ctl.q), q) and not np.any(np.array(ctl.v))
 
 

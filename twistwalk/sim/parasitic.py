@@ -74,12 +74,13 @@ The first ``n`` calls.
     the start. The time ``t_s`` passed is always the current one (the
     controller's clock is not delayed, its measurement is).
 Randomness.
-    One ``numpy.random.Generator(PCG64(seed))`` per loop. When any noise is on,
-    each call draws exactly one ``standard_normal(14)``: 7 for the angles
-    ``q9[2:]``, then 7 for the rates ``v9[2:]``, scaled by the two standard
-    deviations (so the angle noise of a seed is the same with or without rate
-    noise). Same seed and options -> the same numbers, whatever the engine.
-    No noise: no draws.
+    One ``numpy.random.Generator(PCG64(seed))`` per loop, its own. When any
+    noise is on, call ``k`` takes the ``k``-th ``standard_normal(14)`` of its
+    stream: 7 for the angles ``q9[2:]``, then 7 for the rates ``v9[2:]``, scaled
+    by the two standard deviations (so the angle noise of a seed is the same
+    with or without rate noise). The loop draws them 256 calls at a time, the
+    same numbers as call by call. Same seed and options -> the same numbers,
+    whatever the engine. No noise: no draws.
 Zero options.
     :class:`ParasiticOptions()` changes nothing: the controller receives the
     engine's arrays' values and contact object, and the engine gets the
@@ -106,6 +107,7 @@ MEASURED = slice(2, 9)
 
 _N_MEASURED = 7
 _DELAY_TOLERANCE_STEPS = 1e-6
+_NOISE_BLOCK = 256  # calls of noise drawn at once (the stream is the same as call by call)
 _FLOAT_FIELDS = ("delay_s", "actuator_lag_s", "rate_noise_rad_s", "angle_noise_rad",
                  "quantisation_rad")  # fmt: skip
 
@@ -216,8 +218,24 @@ class ContactSnapshot:
         object.__setattr__(self, "_force", force)
 
     @classmethod
-    def of(cls, contact: Any) -> ContactSnapshot:
-        """Return the snapshot of ``contact`` (any object with the three attributes)."""
+    def of(cls, contact: Any, like: ContactSnapshot | None = None) -> ContactSnapshot:
+        """Return the snapshot of ``contact`` (any object with the three attributes).
+
+        ``like``: an earlier snapshot of the same engine; when ``contact.frames``
+        equals its frames and the arrays have its shapes, the checks are skipped
+        (the per-call path of :class:`ParasiticLoop`).
+        """
+        if like is not None and contact.frames == like._frames:
+            act = np.array(contact.active, dtype=np.bool_)
+            force = np.array(contact.force_N, dtype=float)
+            if act.shape == like._active.shape and force.shape == like._force.shape:
+                act.flags.writeable = False
+                force.flags.writeable = False
+                snap = object.__new__(cls)
+                object.__setattr__(snap, "_frames", like._frames)
+                object.__setattr__(snap, "_active", act)
+                object.__setattr__(snap, "_force", force)
+                return snap
         return cls(contact.frames, contact.active, contact.force_N)
 
     def __setattr__(self, name: str, value: object) -> None:
@@ -351,6 +369,9 @@ class ParasiticLoop:
         self._with_contact = _accepts_four_args(controller)
         self._rng = np.random.Generator(np.random.PCG64(options.seed))
         self._noisy = options.angle_noise_rad > 0.0 or options.rate_noise_rad_s > 0.0
+        self._noise = np.zeros((0, 2 * _N_MEASURED))
+        self._step = options.quantisation_rad
+        self._last_snapshot: ContactSnapshot | None = None
         self._noise_scale = np.r_[
             np.full(_N_MEASURED, options.angle_noise_rad),
             np.full(_N_MEASURED, options.rate_noise_rad_s),
@@ -393,12 +414,19 @@ class ParasiticLoop:
                 f"ParasiticLoop: q9 and v9 must have shape (9,), got {q.shape} and {v.shape}"
             )
         if self._noisy:
-            z = self._rng.standard_normal(2 * _N_MEASURED) * self._noise_scale
+            i = self.calls % _NOISE_BLOCK
+            if i == 0:  # the same stream as one standard_normal(14) per call
+                self._noise = self._rng.standard_normal((_NOISE_BLOCK, 2 * _N_MEASURED))
+                self._noise *= self._noise_scale
+            z = self._noise[i]
             q[MEASURED] += z[:_N_MEASURED]
             v[MEASURED] += z[_N_MEASURED:]
-        step = self.options.quantisation_rad
+        step = self._step
         if step > 0.0:
-            q[MEASURED] = step * np.round(q[MEASURED] / step)
+            angles = q[MEASURED]
+            np.divide(angles, step, out=angles)
+            np.rint(angles, out=angles)
+            np.multiply(angles, step, out=angles)
         return q, v
 
     def __call__(self, t_s: float, q9: Any, v9: Any, contact: Any = None) -> np.ndarray:
@@ -409,7 +437,10 @@ class ParasiticLoop:
         if n == 0:
             q_m, v_m, c_m = q, v, contact
         else:
-            snap = None if contact is None else ContactSnapshot.of(contact)
+            snap = None
+            if contact is not None:
+                snap = ContactSnapshot.of(contact, self._last_snapshot)
+                self._last_snapshot = snap
             if k == 0:  # no older measurement: the first one fills the buffer
                 self._ring_q[:] = q
                 self._ring_v[:] = v
@@ -442,13 +473,13 @@ class ParasiticLoop:
             self._rec_cmd = np.zeros((self._rec_t.shape[0], cmd.size))
             self._rec_tau = np.zeros((self._rec_t.shape[0], cmd.size))
         elif self.lag_gain == 1.0:
-            self._applied[:] = cmd
+            self._applied = cmd  # our own copy; the lag does not read it back
         else:
             self._applied += self.lag_gain * (cmd - self._applied)
         self._rec_cmd[k] = cmd  # type: ignore[index]
         self._rec_tau[k] = self._applied  # type: ignore[index]
         self.calls = k + 1
-        return self._applied.copy()
+        return cmd if self.lag_gain == 1.0 else self._applied.copy()
 
     def _grow(self) -> None:
         self._rec_t = np.concatenate([self._rec_t, np.zeros_like(self._rec_t)])
