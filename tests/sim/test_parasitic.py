@@ -17,6 +17,7 @@ from twistwalk.sim.parasitic import (
     ContactSnapshot,
     ParasiticLoop,
     ParasiticOptions,
+    delay_steps,
 )
 
 H = 1e-3
@@ -105,13 +106,13 @@ def drive(loop, n_calls, contact=None, state=states):
 @pytest.mark.parametrize("name", FLOAT_FIELDS)
 @pytest.mark.parametrize("bad", [-1e-3, math.nan, math.inf, True, "0.1", None])
 def test_options_refuse_bad_values_naming_the_field(name, bad):
-    with pytest.raises(ParameterError, match=rf"ParasiticOptions\.{name}="):
+    with pytest.raises(ParameterError, match=rf"^{name}=.*ParasiticOptions\.{name}"):
         ParasiticOptions(**{name: bad})
 
 
 @pytest.mark.parametrize("bad", [-1, 1.5, True, "3", None])
 def test_options_refuse_bad_seed(bad):
-    with pytest.raises(ParameterError, match=r"ParasiticOptions\.seed="):
+    with pytest.raises(ParameterError, match=r"^seed=.*ParasiticOptions\.seed"):
         ParasiticOptions(seed=bad)
 
 
@@ -142,12 +143,15 @@ def test_loop_refuses_bad_arguments():
 
 
 def test_delay_not_a_multiple_of_the_step_is_refused_with_the_nearest():
-    with pytest.raises(ParameterError, match=r"delay_s=0\.0025.*0\.002 \(2 steps\).*0\.003 \(3"):
+    with pytest.raises(ParameterError, match=r"^delay_s=0\.0025 .*0\.002 \(2 steps\).*0\.003 \(3"):
         ParasiticLoop(Recorder(), ParasiticOptions(delay_s=2.5e-3), H)
     loop = ParasiticLoop(Recorder(), ParasiticOptions(delay_s=3e-3), H)  # 2.9999999999999996
     assert loop.delay_steps == 3 and loop.delay_s == pytest.approx(3e-3)
     loop = ParasiticLoop(Recorder(), ParasiticOptions(delay_s=0.01), 2e-3)
     assert loop.delay_steps == 5
+    assert delay_steps(1e-3, 2e-4) == 5 and delay_steps(0.0, 2e-4) == 0
+    with pytest.raises(ParameterError, match=r"0\.0002 \(1 step\) or 0\.0004 \(2 steps\)"):
+        delay_steps(3e-4 + 1e-6, 2e-4)
 
 
 # ---------------------------------------------------------------------------- identity

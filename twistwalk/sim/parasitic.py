@@ -66,7 +66,8 @@ A delay that is not a multiple of ``h``.
     asked for, and a delay sweep belongs on the step grid. ``delay_s`` within
     ``1e-6 h`` of ``n h`` counts as ``n h`` (floating point);
     :attr:`ParasiticLoop.delay_steps` and :attr:`ParasiticLoop.delay_s` give
-    the delay used.
+    the delay used, :func:`delay_steps` makes the check (for options that know
+    both the delay and the step, to refuse before a run).
 The first ``n`` calls.
     No measurement older than the first exists: calls ``0 .. n-1`` give the
     controller the measurement of call 0 (with its noise and its contact
@@ -100,7 +101,13 @@ import numpy as np
 
 from twistwalk.errors import ParameterError, ShapeError
 
-__all__ = ["OPTION_FIELDS", "ContactSnapshot", "ParasiticLoop", "ParasiticOptions"]
+__all__ = [
+    "OPTION_FIELDS",
+    "ContactSnapshot",
+    "ParasiticLoop",
+    "ParasiticOptions",
+    "delay_steps",
+]
 
 #: Coordinates of q9 / v9 that are measured (torso pitch and the six joints).
 MEASURED = slice(2, 9)
@@ -156,14 +163,14 @@ class ParasiticOptions:
                 or value < 0
             ):
                 raise ParameterError(
-                    f"ParasiticOptions.{name}={value!r} must be a finite number >= 0 "
-                    f"(0 turns it off)"
+                    f"{name}={value!r} must be a finite number >= 0 (ParasiticOptions.{name}; "
+                    f"0 turns it off)"
                 )
             object.__setattr__(self, name, float(value))
         seed = self.seed
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise ParameterError(
-                f"ParasiticOptions.seed={seed!r} must be an integer >= 0 (the noise seed)"
+                f"seed={seed!r} must be an integer >= 0 (ParasiticOptions.seed, the noise seed)"
             )
         object.__setattr__(self, "seed", int(seed))
 
@@ -350,15 +357,7 @@ class ParasiticLoop:
         ):
             raise ParameterError(f"ParasiticLoop: dt_s={dt_s!r} must be a finite number > 0")
         dt_s = float(dt_s)
-        ratio = options.delay_s / dt_s
-        n = int(round(ratio))
-        if abs(ratio - n) > _DELAY_TOLERANCE_STEPS:
-            lo = math.floor(ratio)
-            raise ParameterError(
-                f"ParasiticOptions.delay_s={options.delay_s!r} is not a multiple of the step "
-                f"dt_s={dt_s!r}: use {lo * dt_s:.6g} ({lo} steps) or {(lo + 1) * dt_s:.6g} "
-                f"({lo + 1} steps)"
-            )
+        n = delay_steps(options.delay_s, dt_s)
         self.controller = controller
         self.options = options
         self.dt_s = dt_s
@@ -516,6 +515,34 @@ class ParasiticLoop:
         return (
             f"ParasiticLoop({type(self.controller).__name__}, {self.options!r}, dt_s={self.dt_s!r})"
         )
+
+
+def delay_steps(delay_s: float, dt_s: float) -> int:
+    """Return the delay ``delay_s`` in steps of ``dt_s``, refusing one between two multiples.
+
+    A delay within ``1e-6`` steps of ``n dt_s`` is ``n`` steps (floating point:
+    ``3e-3 / 1e-3`` is not exactly 3). The check :class:`ParasiticLoop` makes,
+    public so that options holding both can refuse early.
+
+    Raises
+    ------
+    ParameterError
+        ``delay_s`` is not a multiple of ``dt_s``; the message names the two
+        nearest multiples.
+    """
+    ratio = delay_s / dt_s
+    n = int(round(ratio))
+    if abs(ratio - n) > _DELAY_TOLERANCE_STEPS:
+        lo = math.floor(ratio)
+        raise ParameterError(
+            f"delay_s={delay_s!r} is not a multiple of the step dt_s={dt_s!r}: use "
+            f"{lo * dt_s:.6g} ({_steps(lo)}) or {(lo + 1) * dt_s:.6g} ({_steps(lo + 1)})"
+        )
+    return n
+
+
+def _steps(n: int) -> str:
+    return "1 step" if n == 1 else f"{n} steps"
 
 
 def _accepts_four_args(fn: Callable[..., object]) -> bool:
