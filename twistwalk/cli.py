@@ -559,8 +559,54 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     )
     _add_simulate_scenario(p)
     _add_simulate_controller(p)
+    _add_simulate_engine(p)
+    _add_simulate_parasitic(p)
     _add_simulate_outputs(p)
     p.set_defaults(func=_cmd_simulate)
+
+
+def _add_simulate_engine(p: argparse.ArgumentParser) -> None:
+    """Add the engine flags of ``simulate`` (the own simulator or MuJoCo, its contacts)."""
+    g = p.add_argument_group("engine")
+    g.add_argument("--engine", choices=("twistwalk", "mujoco"), default="twistwalk",
+                   help="simulation engine: twistwalk (the own time-stepping simulator, rigid "
+                   "contacts) or mujoco (soft contacts; pip install 'twistwalk[mujoco]') "
+                   "(default twistwalk)")
+    g.add_argument("--mj-timeconst-s", dest="mj_timeconst", default="0.02", metavar="S",
+                   help="MuJoCo contact time constant of solref (s, >= 2 --dt; default 0.02)")
+    g.add_argument("--mj-dampratio", dest="mj_dampratio", default="1", metavar="ZETA",
+                   help="MuJoCo contact damping ratio of solref (default 1)")
+    g.add_argument("--mj-sphere-radius-m", dest="mj_radius", default="0.005", metavar="M",
+                   help="radius of MuJoCo's contact sphere at each foot corner (m, default 0.005)")
+    g.add_argument("--mj-solver", dest="mj_solver", choices=("Newton", "CG", "PGS"),
+                   default="Newton", help="MuJoCo's constraint solver (default Newton)")
+    g.add_argument("--mj-cone", dest="mj_cone", choices=("pyramidal", "elliptic"),
+                   default="pyramidal", help="MuJoCo's friction cone (default pyramidal)")
+    g.add_argument("--mj-integrator", dest="mj_integrator",
+                   choices=("Euler", "implicitfast", "implicit", "RK4"), default="Euler",
+                   help="MuJoCo's integrator (default Euler, semi-implicit as the own engine's)")
+
+
+def _add_simulate_parasitic(p: argparse.ArgumentParser) -> None:
+    """Add the parasitic-dynamics flags of ``simulate`` (twistwalk.sim.parasitic)."""
+    g = p.add_argument_group("parasitic dynamics (between the engine and the controller)")
+    g.add_argument("--delay-s", dest="delay", default="0", metavar="S",
+                   help="measurement delay: the controller gets the state and contact flags of "
+                   "S earlier (a multiple of --dt; default 0)")
+    g.add_argument("--actuator-lag-s", dest="actuator_lag", default="0", metavar="S",
+                   help="time constant of a first-order lag from commanded to applied torque "
+                   "(default 0: none)")
+    g.add_argument("--rate-noise-rad-s", dest="rate_noise", default="0", metavar="RAD_S",
+                   help="std of white Gaussian noise on the measured rates of torso pitch and "
+                   "joints (default 0)")
+    g.add_argument("--angle-noise-rad", dest="angle_noise", default="0", metavar="RAD",
+                   help="std of white Gaussian noise on the measured torso pitch and joint "
+                   "angles, before quantisation (default 0)")
+    g.add_argument("--quantisation-rad", dest="quantisation", default="0", metavar="RAD",
+                   help="encoder step: measured angles rounded to multiples of RAD "
+                   "(e.g. 0.001534 = 12 bit; default 0: none)")
+    g.add_argument("--parasitic-seed", dest="parasitic_seed", default="0", metavar="N",
+                   help="seed of the sensor noise (default 0)")
 
 
 def _add_simulate_scenario(p: argparse.ArgumentParser) -> None:
@@ -693,7 +739,11 @@ _SIMULATE_FLAGS = {
     "gains": "--gains", "boundary_layer": "--boundary-layer", "dt_s": "--dt",
     "zmp_margin_m": "--zmp-margin-m", "initial_error_rad": "--initial-error",
     "tol_q_rad": "--tol-q", "tol_v_rad_s": "--tol-v", "dcm_band_m": "--dcm-band-m",
-    "dcm_rate_1_s": "--dcm-rate",
+    "dcm_rate_1_s": "--dcm-rate", "mj_timeconst_s": "--mj-timeconst-s",
+    "mj_dampratio": "--mj-dampratio", "mj_sphere_radius_m": "--mj-sphere-radius-m",
+    "delay_s": "--delay-s", "actuator_lag_s": "--actuator-lag-s",
+    "rate_noise_rad_s": "--rate-noise-rad-s", "angle_noise_rad": "--angle-noise-rad",
+    "quantisation_rad": "--quantisation-rad", "parasitic_seed": "--parasitic-seed",
 }  # fmt: skip
 
 
@@ -732,8 +782,17 @@ def _simulate_options(args: argparse.Namespace) -> object:
         "r0": args.r0, "gains": args.gains, "boundary_layer": args.boundary_layer,
         "dt_s": args.dt, "zmp_margin_m": args.zmp_margin, "initial_error_rad": args.initial_error,
         "tol_q_rad": args.tol_q, "tol_v_rad_s": args.tol_v, "dcm_band_m": args.dcm_band,
-        "dcm_rate_1_s": args.dcm_rate,
+        "dcm_rate_1_s": args.dcm_rate, "mj_timeconst_s": args.mj_timeconst,
+        "mj_dampratio": args.mj_dampratio, "mj_sphere_radius_m": args.mj_radius,
+        "delay_s": args.delay, "actuator_lag_s": args.actuator_lag,
+        "rate_noise_rad_s": args.rate_noise, "angle_noise_rad": args.angle_noise,
+        "quantisation_rad": args.quantisation, "parasitic_seed": args.parasitic_seed,
     }  # fmt: skip
+    seed = _number("--parasitic-seed", args.parasitic_seed)
+    if seed != int(seed) or seed < 0:
+        raise ParameterError(
+            f"--parasitic-seed {args.parasitic_seed!r} must be a whole number >= 0"
+        )
     if args.dcm_barrier and not args.contact_feasible:
         raise ParameterError(
             "--dcm-barrier needs the contact-feasible projection (its rows are added to it); "
@@ -764,6 +823,19 @@ def _simulate_options(args: argparse.Namespace) -> object:
             initial_error_rad=_number("--initial-error", args.initial_error),
             tol_q_rad=_number("--tol-q", args.tol_q),
             tol_v_rad_s=_number("--tol-v", args.tol_v),
+            engine=args.engine,
+            mj_timeconst_s=_number("--mj-timeconst-s", args.mj_timeconst),
+            mj_dampratio=_number("--mj-dampratio", args.mj_dampratio),
+            mj_sphere_radius_m=_number("--mj-sphere-radius-m", args.mj_radius),
+            mj_solver=args.mj_solver,
+            mj_cone=args.mj_cone,
+            mj_integrator=args.mj_integrator,
+            delay_s=_number("--delay-s", args.delay),
+            actuator_lag_s=_number("--actuator-lag-s", args.actuator_lag),
+            rate_noise_rad_s=_number("--rate-noise-rad-s", args.rate_noise),
+            angle_noise_rad=_number("--angle-noise-rad", args.angle_noise),
+            quantisation_rad=_number("--quantisation-rad", args.quantisation),
+            parasitic_seed=int(seed),
             **dcm,
         )
     except ParameterError as exc:

@@ -25,6 +25,10 @@ class ParameterError(TwistwalkError, ValueError):
     """A scalar parameter violates its documented condition."""
 
 
+class EngineUnavailableError(TwistwalkError, ImportError):
+    """An optional simulation engine (MuJoCo) is not installed; the message says how to."""
+
+
 class InfeasibleGaitError(TwistwalkError, RuntimeError):
     """The gait optimiser did not find a feasible solution.
 

@@ -70,7 +70,12 @@ _PER_CALL_SHAPES: dict[str, tuple[int, ...]] = {
     "projection_status": (),
     "scuff": (),
     "skeleton_m": (len(SKELETON_POINTS), 2),
+    "measured_q9": (9,),
+    "measured_v9": (9,),
+    "commanded_torque_Nm": (6,),
 }
+#: Arrays of the parasitic loop, absent from older files (then: the true state, the torques).
+_PARASITIC_DEFAULTS = {"measured_q9": "q9", "measured_v9": "v9", "commanded_torque_Nm": "torque_Nm"}
 
 #: Fields stored as 0-d arrays in ``run.npz``.
 _SCALARS = ("dt_s", "settling_time_s", "step_length_ref_m")
@@ -132,11 +137,17 @@ class RunRecord(Mapping[str, np.ndarray]):
     skeleton_m: np.ndarray
     scuff_times_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     initial_error_direction: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    measured_q9: np.ndarray | None = None
+    measured_v9: np.ndarray | None = None
+    commanded_torque_Nm: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = np.shape(self.time_s)[0] if np.ndim(self.time_s) == 1 else -1
         if n < 0:
             raise ShapeError(f"time_s has shape {np.shape(self.time_s)}, expected (n,)")
+        for name, source in _PARASITIC_DEFAULTS.items():  # no parasitic loop: what it saw
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, getattr(self, source))
         for name, tail in _PER_CALL_SHAPES.items():
             shape = np.shape(getattr(self, name))
             if shape != (n, *tail):
@@ -187,11 +198,14 @@ class RunRecord(Mapping[str, np.ndarray]):
     @classmethod
     def from_npz(cls, arrays: Mapping[str, Any]) -> RunRecord:
         """Build a record from the arrays of a ``run.npz`` (e.g. ``np.load(path)``)."""
-        missing = [name for name in _NAMES if name not in arrays]
+        missing = [name for name in _NAMES if name not in arrays and name not in
+                   _PARASITIC_DEFAULTS]  # fmt: skip
         if missing:
             raise ShapeError(f"run.npz lacks the arrays {missing}; write it with write_outputs")
         values: dict[str, Any] = {}
         for name in _NAMES:
+            if name not in arrays:
+                continue
             arr = np.asarray(arrays[name])
             values[name] = float(arr) if name in _SCALARS else arr
         return cls(**values)
@@ -234,8 +248,13 @@ def record_run(
     options: ScenarioOptions,
     reference: Reference,
     initial_error_direction: np.ndarray | None = None,
+    parasitic: dict[str, np.ndarray] | None = None,
 ) -> RunRecord:
-    """Join the simulator's result and the controller's log into a :class:`RunRecord`."""
+    """Join the simulator's result and the controller's log into a :class:`RunRecord`.
+
+    ``parasitic``: :meth:`~twistwalk.sim.parasitic.ParasiticLoop.record` of the run's
+    loop (what the controller measured and commanded); None: the true state and torques.
+    """
     n = min(len(log.time_s), len(sim.torque_Nm))
     if np.max(np.abs(log.time_s[:n] - sim.time_s[:n]), initial=0.0) > 1e-9:
         raise RuntimeError("controller log and simulation are not aligned")  # a bug, not input
@@ -287,4 +306,9 @@ def record_run(
         settling_time_s=float(options.settling_time_s),
         step_length_ref_m=float(reference.options.step_length_m),
         skeleton_m=skeleton_points(biped, q9),
-    )
+        **({} if parasitic is None else {
+            "measured_q9": parasitic["measured_q9"][:n],
+            "measured_v9": parasitic["measured_v9"][:n],
+            "commanded_torque_Nm": parasitic["commanded_torque_Nm"][:n],
+        }),
+    )  # fmt: skip

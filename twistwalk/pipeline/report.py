@@ -120,6 +120,22 @@ def _controller_entry(options: ScenarioOptions) -> dict[str, Any]:
     }
 
 
+def _engine_entry(options: ScenarioOptions, sim: SimResult) -> dict[str, Any]:
+    """Which engine made the run, with its contact settings (MuJoCo: its metadata)."""
+    meta = sim.metadata or {}
+    if meta.get("engine") == "mujoco":
+        keys = ("mujoco_version", "timeconst_s", "dampratio", "friction_coefficient",
+                "sphere_radius_m", "solver", "cone", "integrator",
+                "mjcf_check_max_error")  # fmt: skip
+        return {"name": "mujoco", **{k: meta.get(k) for k in keys}}
+    return {
+        "name": options.engine,
+        "friction_coefficient": meta.get("friction_coefficient", options.friction_coefficient),
+        "contact_margin_m": meta.get("contact_margin_m"),
+        "contact_method": meta.get("contact_method"),
+    }
+
+
 def _remedy_label(options: ScenarioOptions) -> str | None:
     if not options.contact_feasible:
         return None
@@ -264,6 +280,7 @@ def summarise(
         "N": tuning["N"],
         "tuning": tuning,
         "controller": _controller_entry(options),
+        "engine": _engine_entry(options, sim),
         "scenario": {
             k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(options).items()
         },

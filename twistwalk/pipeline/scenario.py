@@ -36,7 +36,7 @@ from twistwalk.featured import FEATURED
 from twistwalk.gaitopt.reference import Reference, load_default_reference
 from twistwalk.model.biped import Biped
 from twistwalk.model.conventions import STANCE_JOINTS
-from twistwalk.model.feet import foot_pitch_rad
+from twistwalk.model.feet import foot_pitch_from_corners
 from twistwalk.pipeline.analysis import StepReport, step_reports
 from twistwalk.pipeline.records import RunRecord, record_run
 from twistwalk.pipeline.report import (
@@ -46,10 +46,12 @@ from twistwalk.pipeline.report import (
     verdict,
 )
 from twistwalk.sim.events import FallDetector
+from twistwalk.sim.parasitic import ParasiticLoop, ParasiticOptions, delay_steps
 from twistwalk.sim.result import SimResult
 from twistwalk.sim.stepper import DEFAULT_DT_S, DEFAULT_FRICTION, ExternalForce, Simulator
 
 __all__ = [
+    "ENGINES",
     "AUTHORITY_GAINS_JOINTS",
     "AUTHORITY_GAINS_NOTE",
     "DEFAULT_R0",
@@ -59,6 +61,9 @@ __all__ = [
     "ScenarioResult",
     "authority_adapted_gains",
     "authority_report",
+    "build_controller",
+    "make_simulator",
+    "mujoco_options",
     "contact_limits",
     "dcm_barrier",
     "events_entry",
@@ -70,6 +75,9 @@ __all__ = [
     "with_authority_gains",
     "with_options",
 ]
+
+#: The simulation engines of :attr:`ScenarioOptions.engine`: the own simulator, MuJoCo.
+ENGINES: tuple[str, ...] = ("twistwalk", "mujoco")
 
 #: Default bound r0 on the post-impact tracking error |(e1_i, e2_i)| (assumption 2):
 #: the walk on the reference without push measures at most about 0.06 after its
@@ -117,8 +125,6 @@ class ScenarioOptions:
         control step (:func:`contact_limits` gives the limits).
     zmp_margin_m : float
         ZMP margin of that projection (m, default 0.01); unused without it.
-    tol_q_rad, tol_v_rad_s : float
-        Tolerances of the tolerance settling (|e1| and |e2|).
     initial_error_rad : float
         Perturbation experiment: start with max_i |e1_i(0)| = this, e2(0) = 0, in
         the direction of :func:`initial_error_direction` (0: on the reference).
@@ -143,6 +149,23 @@ class ScenarioOptions:
         projection's rows are the contact and torque rows only).
     dcm_band_m, dcm_rate_1_s : float
         β (m) and k (1/s) of that barrier; unused without it.
+    engine : {'twistwalk', 'mujoco'}
+        The simulation engine (:data:`ENGINES`): the own time-stepping simulator
+        (rigid contacts, PGS) or MuJoCo (soft contacts,
+        :class:`~twistwalk.sim.mujoco_engine.MujocoSimulator`; needs ``mujoco``).
+    mj_timeconst_s, mj_dampratio, mj_sphere_radius_m, mj_solver, mj_cone, mj_integrator
+        MuJoCo's contact and solver settings
+        (:class:`~twistwalk.sim.mujoco_engine.MujocoOptions`: ``solref`` time
+        constant and damping ratio, the corner spheres' radius, the constraint
+        solver, the friction cone, the integrator); used with ``engine='mujoco'`` only.
+    delay_s, actuator_lag_s, rate_noise_rad_s, angle_noise_rad, quantisation_rad, parasitic_seed
+        Parasitic dynamics between the engine and the controller, in either engine
+        (:class:`~twistwalk.sim.parasitic.ParasiticLoop`): measurement delay (a
+        multiple of ``dt_s``), first-order actuator lag time constant, the standard
+        deviations of white noise on the angular rates and the angles, the encoder
+        step, and the noise's seed. All zero: the controller's torques unchanged.
+        With noise, ``e1``/``e2`` in the record are the controller's (measured)
+        errors; the fall checks act on the true state.
     """
 
     steps: int = 8
@@ -164,12 +187,29 @@ class ScenarioOptions:
     tol_v_rad_s: float = 1e-2
     initial_error_rad: float = 0.0
     seed: int = 0
-    tol_q_rad: float = 1e-3
-    tol_v_rad_s: float = 1e-2
     authority_gains: bool = False
     dcm_barrier: bool = False
     dcm_band_m: float = DEFAULT_DCM_BAND_M
     dcm_rate_1_s: float = DEFAULT_DCM_RATE_1_S
+    engine: str = "twistwalk"
+    mj_timeconst_s: float = 0.02
+    mj_dampratio: float = 1.0
+    mj_sphere_radius_m: float = 0.005
+    mj_solver: str = "Newton"
+    mj_cone: str = "pyramidal"
+    mj_integrator: str = "Euler"
+    delay_s: float = 0.0
+    actuator_lag_s: float = 0.0
+    rate_noise_rad_s: float = 0.0
+    angle_noise_rad: float = 0.0
+    quantisation_rad: float = 0.0
+    parasitic_seed: int = 0
+
+    @property
+    def parasitic(self) -> ParasiticOptions:
+        """The loop's parasitic dynamics (:class:`~twistwalk.sim.parasitic.ParasiticOptions`)."""
+        return ParasiticOptions(self.delay_s, self.actuator_lag_s, self.rate_noise_rad_s,
+                                self.angle_noise_rad, self.quantisation_rad, self.parasitic_seed)
 
     def __post_init__(self) -> None:
         if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
@@ -203,6 +243,15 @@ class ScenarioOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ParameterError(f"{name}={value!r} must be a finite number >= 0")
+        if self.engine not in ENGINES:
+            raise ParameterError(f"engine={self.engine!r} must be one of {list(ENGINES)}")
+        if self.engine == "mujoco":
+            mujoco_options(self).check_time_step(self.dt_s)
+        try:
+            delay_steps(self.parasitic.delay_s, self.dt_s)  # also checks every parasitic field
+        except ParameterError as exc:
+            msg = str(exc)
+            raise ParameterError("parasitic_" + msg if msg.startswith("seed=") else msg) from None
 
 
 @dataclass(frozen=True)
@@ -617,6 +666,98 @@ def _controller(
     )  # fmt: skip
 
 
+def build_controller(
+    options: ScenarioOptions,
+    *,
+    biped: Biped | None = None,
+    reference: Reference | None = None,
+) -> CompiledWalkingController:
+    """Return the scenario's walking controller, the same object for every engine.
+
+    The gains are tuned for the scenario (:func:`tune_for_scenario`) and, with
+    ``options.authority_gains``, fitted to the foot's acceleration authority, as
+    :func:`run_scenario` does. The result is a callable ``controller(t_s, q9, v9,
+    contact) -> tau`` (URDF joint order, N m; ``contact`` any
+    :class:`~twistwalk.sim.protocol.ContactView`, or None) with the attributes
+    ``stance``, ``steps``, ``impact_times_s`` and ``in_impact_phase``. A controller
+    keeps state (the step, the stance side, its log): build one per run.
+
+    Parameters
+    ----------
+    options : ScenarioOptions
+        The scenario (e.g. :func:`featured_options`).
+    biped : Biped or None
+        The robot (default :func:`twistwalk.model.load_biped`).
+    reference : Reference or None
+        The gait (default: the bundled one).
+    """
+    if not isinstance(options, ScenarioOptions):
+        raise ParameterError(
+            f"build_controller: options must be a ScenarioOptions, got {type(options).__name__}; "
+            "use twistwalk.pipeline.featured_options() or ScenarioOptions(...)"
+        )
+    if biped is None:
+        from twistwalk.model import load_biped
+
+        biped = load_biped()
+    reference = reference or load_default_reference()
+    tuning, _ = _scenario_tuning(biped, reference, options, None, False)
+    return _controller(biped, reference, options, tuning)
+
+
+def _scenario_tuning(
+    biped: Biped,
+    reference: Reference,
+    options: ScenarioOptions,
+    tuning: dict[str, Any] | None,
+    feasible_settling: bool,
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """Return the scenario's tuning (given, or tuned), with the authority gains when asked."""
+    tuning = tuning or tune_for_scenario(biped, reference, options)
+    auth = None
+    if options.authority_gains:
+        auth = authority_report(biped, reference, options, tuning, feasible=feasible_settling)
+        tuning = with_authority_gains(tuning, auth["authority"]["per_joint_rad_s2"])
+    return tuning, auth
+
+
+def mujoco_options(options: ScenarioOptions) -> Any:
+    """Return the :class:`~twistwalk.sim.mujoco_engine.MujocoOptions` of the scenario."""
+    from twistwalk.sim.mujoco_engine import MujocoOptions
+
+    return MujocoOptions(
+        timeconst_s=options.mj_timeconst_s,
+        dampratio=options.mj_dampratio,
+        friction_coefficient=options.friction_coefficient,
+        sphere_radius_m=options.mj_sphere_radius_m,
+        solver=options.mj_solver,
+        cone=options.mj_cone,
+        integrator=options.mj_integrator,
+    )
+
+
+def make_simulator(
+    sim_biped: Biped, options: ScenarioOptions, fall_detector: FallDetector | None
+) -> Any:
+    """Return the scenario's engine: the own :class:`Simulator` or a ``MujocoSimulator``.
+
+    Both have ``run(q9, v9, duration_s, controller, pushes, on_step=, post_fall_s=)``
+    returning a :class:`~twistwalk.sim.result.SimResult`, and the same fall checks.
+    """
+    if options.engine == "mujoco":
+        from twistwalk.sim.mujoco_engine import MujocoSimulator
+
+        return MujocoSimulator(
+            sim_biped, options.dt_s, mujoco_options(options), fall_detector=fall_detector
+        )
+    return Simulator(
+        sim_biped,
+        dt_s=options.dt_s,
+        friction_coefficient=options.friction_coefficient,
+        fall_detector=fall_detector,
+    )
+
+
 def dcm_barrier(biped: Biped, reference: Reference, options: ScenarioOptions) -> DcmBarrier | None:
     """Return the balance barrier of the scenario (``options.dcm_barrier``), or None when off.
 
@@ -636,19 +777,14 @@ def _simulate(
     sim_biped: Biped,
     reference: Reference,
     options: ScenarioOptions,
-    ctl: CompiledWalkingController,
+    ctl: CompiledWalkingController | ParasiticLoop,
     direction: np.ndarray,
     progress: bool | Any,
 ) -> tuple[SimResult, float]:
     """Run the closed loop from the (perturbed) reference start; (result, wall time s)."""
     q0 = reference.q[0] + options.initial_error_rad * direction
     q9, v9 = sim_biped.stance_to_floating(q0, reference.v[0], reference.stance)
-    sim = Simulator(
-        sim_biped,
-        dt_s=options.dt_s,
-        friction_coefficient=options.friction_coefficient,
-        fall_detector=FallDetector(check=_StanceFootCheck(ctl)),
-    )
+    sim = make_simulator(sim_biped, options, FallDetector(check=_StanceFootCheck(ctl)))
     push = ExternalForce(
         "torso", tuple(options.push_force_N), options.push_start_s, options.push_duration_s
     )
@@ -698,17 +834,14 @@ def run_scenario(
     """
     options = options or ScenarioOptions()
     reference = reference or load_default_reference()
-    tuning = tuning or tune_for_scenario(biped, reference, options)
-    auth = None
-    if options.authority_gains:
-        auth = authority_report(biped, reference, options, tuning, feasible=feasible_settling)
-        tuning = with_authority_gains(tuning, auth["authority"]["per_joint_rad_s2"])
+    tuning, auth = _scenario_tuning(biped, reference, options, tuning, feasible_settling)
     ctl = _controller(biped, reference, options, tuning)
+    loop = ParasiticLoop(ctl, options.parasitic, options.dt_s)
     direction = initial_error_direction(biped, reference, options.initial_error_rad)
-    res, wall = _simulate(biped if sim_biped is None else sim_biped, reference, options, ctl,
+    res, wall = _simulate(biped if sim_biped is None else sim_biped, reference, options, loop,
                           direction, progress)  # fmt: skip
     log = ctl.log()
-    run_full = record_run(biped, res, log, options, reference, direction)
+    run_full = record_run(biped, res, log, options, reference, direction, loop.record())
     run_full, res = _end_of_walk(run_full, res, options)
     run = run_full
     if res.fell:  # metrics up to the sample that detected the fall (included)
@@ -730,6 +863,7 @@ def run_scenario(
     summary["authority"] = auth
     summary["initial_error_least_time_s"] = _initial_error_least_time(auth, options, direction)
     summary["events"] = events_entry(run)
+    summary["parasitic"] = options.parasitic.to_dict()
     summary["verdict"] = verdict(summary)  # again: with the authority's bound on the start
     return ScenarioResult(
         options, reference, res, log, tuning, run, steps, summary, wall, auth, run_full
@@ -816,9 +950,8 @@ class _StanceFootCheck:
         side = self.ctl.stance
         pos = contact.position_m
         frames = contact.frames
-        pitch = float(
-            foot_pitch_rad(pos[frames.index(f"{side}_heel")], pos[frames.index(f"{side}_toe")])
-        )
+        heel, toe = pos[frames.index(f"{side}_heel")], pos[frames.index(f"{side}_toe")]
+        pitch = float(foot_pitch_from_corners(heel[0], heel[1], toe[0], toe[1]))
         if abs(pitch) > STANCE_FOOT_TIP_RAD and not self.ctl.in_impact_phase:
             return (
                 f"stance_foot_tipped: the {side} stance foot is pitched {pitch:.3f} rad "

@@ -1,0 +1,591 @@
+"""MuJoCo as a second engine: :class:`MujocoSimulator`, the own simulator's interface on MuJoCo.
+
+The same closed loop as :class:`~twistwalk.sim.stepper.Simulator` on MuJoCo's soft
+contacts, so that a walk can be checked against a second contact model:
+
+* the robot is :func:`~twistwalk.sim.mjcf.mjcf_from_biped` of the same Pinocchio model,
+  checked against it when the simulator is built (M, C v + g, corner Jacobians to
+  1e-9, :func:`~twistwalk.sim.mjcf.check_mjcf`);
+* ``run`` takes and returns the same things (``q9``, ``v9``, the controller,
+  :class:`~twistwalk.sim.stepper.ExternalForce`, ``on_step``, ``post_fall_s``) and
+  returns a :class:`~twistwalk.sim.result.SimResult`, so every record, report,
+  figure and the 3D view work on a MuJoCo run; ``metadata["engine"]`` says
+  ``"mujoco"``;
+* the controller gets a :class:`MujocoContact` (the
+  :class:`~twistwalk.sim.protocol.ContactView` protocol: ``frames``, ``active``,
+  ``force_N``; plus the corners' kinematics for fall checks);
+* the fall checks are the own engine's (:class:`~twistwalk.sim.events.FallDetector`,
+  its thresholds by :func:`~twistwalk.sim.events.fall_code`, its user ``check``),
+  on the same definitions of the corners, the foot pitch and the slip of a flat foot.
+
+One step ``k``, with MuJoCo's split step: ``mj_step1`` (kinematics, collisions and
+velocities at state k), the state's record and checks, the controller,
+the push as ``J^T F`` at the torso frame origin (``mj_applyFT``, scaled by the
+step's overlap with its window), ``mj_step2`` (forces, constraint solve,
+integration), then the contact forces of that step (``mj_contactForce``,
+constant over the step).
+
+What differs from the own engine, by nature: contacts are soft (a corner
+penetrates by an amount set by ``timeconst_s`` and ``dampratio``, and a landing
+takes several steps); the solver statistics are MuJoCo's (``pgs_iterations``: its
+iterations, ``pgs_residual``: the gradient norm of its last iteration,
+``penetration_residual``: the deepest corner penetration in m), and the
+complementarity and cone residuals of a rigid contact do not exist (NaN).
+``contact_mode`` is STICK for a loaded corner moving slower than 1 mm/s, SLIDE±
+for a faster one, SEPARATE for a corner in MuJoCo's contact list without load,
+NONE otherwise.
+
+MuJoCo is optional (``pip install "twistwalk[mujoco]"``); it is imported when a
+:class:`MujocoSimulator` is built, with an install hint if it is missing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from twistwalk.errors import EngineUnavailableError, ParameterError, SimulationError
+from twistwalk.model.biped import Biped
+from twistwalk.model.conventions import CONTACT_FRAMES, SIDES
+from twistwalk.model.feet import foot_pitch_from_corners
+from twistwalk.sim._kernels.layout import NJ, NV
+from twistwalk.sim._kernels.modes import ContactMode
+from twistwalk.sim.events import FallDetector, describe_fall, fall_code
+from twistwalk.sim.mjcf import check_mjcf, mjcf_from_biped
+from twistwalk.sim.options import DEFAULT_DT_S, DEFAULT_FRICTION, SimOptions
+from twistwalk.sim.result import SimResult
+
+__all__ = [
+    "MUJOCO_CONES",
+    "MUJOCO_INTEGRATORS",
+    "MUJOCO_SOLVERS",
+    "MujocoContact",
+    "MujocoOptions",
+    "MujocoSimulator",
+    "import_mujoco",
+]
+
+MUJOCO_SOLVERS = ("Newton", "CG", "PGS")
+MUJOCO_CONES = ("pyramidal", "elliptic")
+MUJOCO_INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
+NONE, SEPARATE, STICK = int(ContactMode.NONE), int(ContactMode.SEPARATE), int(ContactMode.STICK)
+SLIDE_POS, SLIDE_NEG = int(ContactMode.SLIDE_POS), int(ContactMode.SLIDE_NEG)
+#: A loaded corner moving faster than this along the ground counts as sliding (m/s).
+SLIDE_SPEED_M_S = 1e-3
+
+
+def import_mujoco() -> Any:
+    """Import and return ``mujoco``, or raise :class:`EngineUnavailableError` with the fix."""
+    try:
+        import mujoco
+    except ImportError:
+        raise EngineUnavailableError(
+            "the MuJoCo engine needs the mujoco package: pip install 'twistwalk[mujoco]' "
+            "(or pip install mujoco)"
+        ) from None
+    return mujoco
+
+
+@dataclass(frozen=True)
+class MujocoOptions:
+    """MuJoCo's contact and solver settings (every contact corner alike).
+
+    Attributes
+    ----------
+    timeconst_s : float
+        Contact time constant of ``solref`` (s; MuJoCo's default 0.02). Must be at
+        least twice the time step (MuJoCo would clamp it silently; refused here).
+    dampratio : float
+        Damping ratio of ``solref`` (MuJoCo's default 1).
+    friction_coefficient : float
+        Coulomb coefficient of the corners (the own engine's default 0.7).
+    sphere_radius_m : float
+        Radius of the contact sphere at each corner (m; the sphere's lowest point is
+        the corner when the foot is flat).
+    solver : {'Newton', 'CG', 'PGS'}
+        MuJoCo's constraint solver.
+    cone : {'pyramidal', 'elliptic'}
+        Friction cone.
+    integrator : {'Euler', 'implicitfast', 'implicit', 'RK4'}
+        MuJoCo's integrator (Euler: semi-implicit, as the own engine's).
+    iterations : int
+        Solver iteration cap.
+    tolerance : float
+        Solver tolerance.
+    """
+
+    timeconst_s: float = 0.02
+    dampratio: float = 1.0
+    friction_coefficient: float = DEFAULT_FRICTION
+    sphere_radius_m: float = 0.005
+    solver: str = "Newton"
+    cone: str = "pyramidal"
+    integrator: str = "Euler"
+    iterations: int = 100
+    tolerance: float = 1e-8
+
+    def __post_init__(self) -> None:
+        for name in ("timeconst_s", "dampratio", "friction_coefficient", "sphere_radius_m",
+                     "tolerance"):  # fmt: skip
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"MujocoOptions.{name}={value!r} must be a number")
+            if not (math.isfinite(value) and value > 0):
+                raise ParameterError(f"MujocoOptions.{name}={value!r} must be a finite number > 0")
+        for name, allowed in (("solver", MUJOCO_SOLVERS), ("cone", MUJOCO_CONES),
+                              ("integrator", MUJOCO_INTEGRATORS)):  # fmt: skip
+            if getattr(self, name) not in allowed:
+                raise ParameterError(
+                    f"MujocoOptions.{name}={getattr(self, name)!r} must be one of {list(allowed)}"
+                )
+        it = self.iterations
+        if isinstance(it, bool) or not isinstance(it, int) or it < 1:
+            raise ParameterError(f"MujocoOptions.iterations={it!r} must be an integer >= 1")
+
+    def check_time_step(self, dt_s: float) -> None:
+        """Refuse a time constant below ``2 dt_s`` (MuJoCo would clamp it to that)."""
+        if self.timeconst_s < 2.0 * dt_s:
+            raise ParameterError(
+                f"MuJoCo contact time constant {self.timeconst_s:g} s is below twice the time "
+                f"step {dt_s:g} s (MuJoCo would clamp it); use --mj-timeconst-s >= "
+                f"{2.0 * dt_s:g} or a smaller --dt"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the settings as a JSON-ready dict."""
+        return dataclasses.asdict(self)
+
+
+class MujocoContact:
+    """What a controller and a fall check see of MuJoCo's contacts at the current state.
+
+    Implements :class:`~twistwalk.sim.protocol.ContactView` (``frames``, ``active``,
+    ``force_N``) and the corners' kinematics of the own engine's
+    :class:`~twistwalk.sim.stepper.ContactState` (``position_m``, ``velocity_m_s``,
+    ``gap_m``, ``impulse_Ns``, ``touching``, ``foot_touching``, ``foot_flat``,
+    ``touching_frames``). One object serves the whole run; the arrays are read-only
+    views valid during the call.
+    """
+
+    def __init__(self, frames: tuple[str, ...], dt_s: float) -> None:
+        self.frames = frames
+        self._index = {name: i for i, name in enumerate(frames)}
+        self.step = 0
+        self.time_s = 0.0
+        self._dt_s = dt_s
+        m = len(frames)
+        self._force = np.zeros((m, 2))
+        self._active = np.zeros(m, dtype=bool)
+        self._position = np.zeros((m, 2))
+        self._velocity = np.zeros((m, 2))
+        self._gap = np.zeros(m)
+        self._views = {name: _readonly(getattr(self, f"_{name}"))
+                       for name in ("force", "active", "position", "velocity", "gap")}  # fmt: skip
+
+    @property
+    def active(self) -> np.ndarray:
+        """(m,) bool: whether each corner carried a positive normal force during the last step."""
+        return self._views["active"]
+
+    @property
+    def force_N(self) -> np.ndarray:
+        """(m, 2) (normal, tangential +x) force on each corner during the last step (N)."""
+        return self._views["force"]
+
+    @property
+    def impulse_Ns(self) -> np.ndarray:
+        """(m, 2) the last step's impulse, ``force_N * dt_s`` (a new array)."""
+        return self._force * self._dt_s
+
+    @property
+    def position_m(self) -> np.ndarray:
+        """(m, 2) corner positions (x, z) at the current state."""
+        return self._views["position"]
+
+    @property
+    def velocity_m_s(self) -> np.ndarray:
+        """(m, 2) corner velocities (x, z) at the current state."""
+        return self._views["velocity"]
+
+    @property
+    def gap_m(self) -> np.ndarray:
+        """(m,) corner heights above the ground at the current state."""
+        return self._views["gap"]
+
+    def touching(self, frame: str) -> bool:
+        """Whether corner ``frame`` carried a positive normal force during the last step."""
+        try:
+            return bool(self._active[self._index[frame]])
+        except KeyError:
+            raise KeyError(f"{frame!r} is not a contact frame: {self.frames}") from None
+
+    def foot_touching(self, side: str) -> bool:
+        """Whether the heel or the toe of foot ``side`` carried load during the last step."""
+        return any(self._active[self._index[n]] for n in (f"{side}_heel", f"{side}_toe")
+                   if n in self._index)  # fmt: skip
+
+    def foot_flat(self, side: str) -> bool:
+        """Whether both corners of foot ``side`` carried load during the last step."""
+        names = (f"{side}_heel", f"{side}_toe")
+        return all(n in self._index and bool(self._active[self._index[n]]) for n in names)
+
+    def touching_frames(self) -> tuple[str, ...]:
+        """Names of the corners loaded during the last step."""
+        return tuple(n for n, i in self._index.items() if self._active[i])
+
+
+class MujocoSimulator:
+    """The walking closed loop on MuJoCo, with the interface of the own ``Simulator``.
+
+    Parameters
+    ----------
+    biped : Biped
+        The robot; MuJoCo's model is written from its floating model and checked
+        against it.
+    dt_s : float
+        Time step (s).
+    options : MujocoOptions or None
+        Contact and solver settings (default ``MujocoOptions()``).
+    fall_detector : FallDetector or None
+        The own engine's fall checks (default ``FallDetector()``; None: off).
+
+    Attributes
+    ----------
+    model, mujoco : mujoco.MjModel, module
+        The compiled MuJoCo model and the module.
+    mjcf : str
+        The model's MJCF text.
+    check_error : float
+        The largest difference to Pinocchio found by the check at build time.
+    """
+
+    engine = "mujoco"
+
+    def __init__(
+        self,
+        biped: Biped,
+        dt_s: float = DEFAULT_DT_S,
+        options: MujocoOptions | None = None,
+        fall_detector: FallDetector | None = FallDetector(),  # noqa: B008 (frozen, immutable)
+    ) -> None:
+        if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
+            raise ParameterError(f"dt_s={dt_s!r} must be a finite number > 0")
+        self.options = options or MujocoOptions()
+        self.options.check_time_step(dt_s)
+        self.mujoco = import_mujoco()
+        self.biped, self.dt_s, self.fall_detector = biped, float(dt_s), fall_detector
+        self.contact_frames = CONTACT_FRAMES
+        self.mjcf = mjcf_from_biped(biped, self.dt_s, self.options)
+        self.model = self.mujoco.MjModel.from_xml_string(self.mjcf)
+        rng = np.random.default_rng(2024)
+        self.check_error = check_mjcf(
+            self.mujoco, self.model, biped, rng.uniform(-0.6, 0.6, (3, NV)),
+            rng.uniform(-2.0, 2.0, (3, NV)),
+        )  # fmt: skip
+        obj = self.mujoco.mjtObj
+        self._sites = [self.mujoco.mj_name2id(self.model, obj.mjOBJ_SITE, n)
+                       for n in self.contact_frames]  # fmt: skip
+        self._site_xz = np.array([[3 * sid, 3 * sid + 2] for sid in self._sites]).ravel()
+        index = {n: i for i, n in enumerate(self.contact_frames)}
+        self._foot_corners = tuple((index[f"{s}_heel"], index[f"{s}_toe"]) for s in SIDES)
+        self._geom_corner = {
+            self.mujoco.mj_name2id(self.model, self.mujoco.mjtObj.mjOBJ_GEOM, n): i
+            for i, n in enumerate(self.contact_frames)
+        }
+        self._torso = self.mujoco.mj_name2id(self.model, self.mujoco.mjtObj.mjOBJ_BODY, "torso")
+
+    def metadata(self) -> dict[str, Any]:
+        """JSON-ready settings of the engine (``SimResult.metadata``)."""
+        det = self.fall_detector
+        return {
+            "engine": self.engine,
+            "mujoco_version": self.mujoco.__version__,
+            "dt_s": self.dt_s,
+            **self.options.to_dict(),
+            "mjcf_check_max_error": self.check_error,
+            "urdf_path": str(self.biped.urdf_path),
+            "fall_detector": None if det is None else SimOptions(
+                fall_detector=det).fall_detector_metadata(),
+        }  # fmt: skip
+
+    def run(
+        self,
+        q9_0: np.ndarray,
+        v9_0: np.ndarray,
+        duration_s: float,
+        controller: Callable[..., np.ndarray] | None = None,
+        external_forces: Sequence[Any] = (),
+        on_step: Callable[[int, float, np.ndarray, np.ndarray], object] | None = None,
+        t0_s: float = 0.0,
+        post_fall_s: float = 0.0,
+    ) -> SimResult:
+        """Simulate from ``(q9_0, v9_0)`` for ``duration_s``; as :meth:`Simulator.run`.
+
+        The controller is called as ``controller(t_s, q9, v9, contact)`` with a
+        :class:`MujocoContact` (copies of ``q9``, ``v9``). A fall ends the run at
+        the detecting state, or ``post_fall_s`` later with the checks off.
+        """
+        if not (math.isfinite(post_fall_s) and post_fall_s >= 0.0):
+            raise ParameterError(f"post_fall_s must be finite and >= 0, got {post_fall_s}")
+        if not (math.isfinite(duration_s) and duration_s >= 0.0):
+            raise ParameterError(f"duration_s must be finite and >= 0, got {duration_s}")
+        run = _MujocoRun(self, q9_0, v9_0, duration_s, controller, external_forces, t0_s)
+        run.post_steps = int(round(post_fall_s / self.dt_s))
+        return run.loop(on_step)
+
+
+class _MujocoRun:
+    """One run of a :class:`MujocoSimulator`: its buffers and the per-step work."""
+
+    def __init__(self, sim: MujocoSimulator, q9_0, v9_0, duration_s, controller, forces, t0_s):
+        from twistwalk.sim.stepper import ExternalForce, _initial
+
+        self.sim, self.mj, self.h, self.t0_s = sim, sim.mujoco, sim.dt_s, float(t0_s)
+        self.n = int(round(duration_s / self.h))
+        self.data = self.mj.MjData(sim.model)
+        self.data.qpos[:] = _initial(q9_0, "q9_0", t0_s)
+        self.data.qvel[:] = _initial(v9_0, "v9_0", t0_s)
+        self.controller = controller
+        for f in forces:
+            if not isinstance(f, ExternalForce):
+                raise ParameterError(f"external_forces must hold ExternalForce, got {f!r}")
+            if f.frame != "torso":
+                raise SimulationError(
+                    f"at step 0 (t = {t0_s} s): the MuJoCo engine applies external forces at "
+                    f"the torso frame only, got {f.frame!r}", 0, t0_s,
+                )  # fmt: skip
+        self.forces = tuple(forces)
+        self.weights = np.array([f.weights(self.t0_s, self.h, self.n) for f in self.forces])
+        self.contact = MujocoContact(sim.contact_frames, self.h)
+        m = len(sim.contact_frames)
+        n = self.n
+        self.q9 = np.zeros((n + 1, NV))
+        self.v9 = np.zeros((n + 1, NV))
+        self.tau = np.zeros((n, NJ))
+        self.impulse = np.zeros((n, m, 2))
+        self.mode = np.full((n, m), int(ContactMode.NONE), dtype=np.int8)
+        self.cand = np.zeros(n, dtype=np.int64)
+        self.iters = np.zeros(n, dtype=np.int64)
+        self.resid = np.zeros(n)
+        self.penetration = np.zeros(n)
+        self.ext = np.zeros((n, len(self.forces), 2))
+        self.corner_pos = np.zeros((n + 1, m, 2))
+        self.corner_vel = np.zeros((n + 1, m, 2))
+        self.ke = np.zeros(n + 1)
+        self.pe = np.zeros(n + 1)
+        self.slip = np.full((n + 1, 2), np.nan)
+        self.anchor = np.full(2, np.nan)
+        det = sim.fall_detector
+        self.thresholds = det.thresholds() if det is not None else None
+        self.user_check = det.check if det is not None else None
+        self.fell, self.fall_reason, self.fall_time, self.fall_k = False, "", math.nan, -1
+        self.post_steps = 0
+        self.zero_tau = np.zeros(NJ)
+        self.force_local = np.zeros(6)
+        self.vel6 = np.zeros(6)
+        self.pitch = np.zeros(2)
+        self.touch = np.zeros(2, dtype=np.int64)
+        self.site_obj = self.mj.mjtObj.mjOBJ_SITE
+        self.bad_qacc = int(self.mj.mjtWarning.mjWARN_BADQACC)
+        self.bad_count = 0
+
+    # ------------------------------------------------------------------ the loop
+    def loop(self, on_step) -> SimResult:
+        mj, model, d = self.mj, self.sim.model, self.data
+        n_done, stop_at = self.n, self.n
+        for k in range(self.n + 1):
+            t = self.t0_s + k * self.h
+            mj.mj_step1(model, d)
+            self._observe(k, t)
+            if not self.fell and self._checks(k, t):
+                stop_at = min(self.n, k + self.post_steps)
+                self.fall_k = k
+            if k == self.n or (self.fell and k >= stop_at):
+                n_done = k
+                break
+            tau = self._torques(k, t)
+            d.ctrl[:] = tau
+            self.tau[k] = tau
+            self._push(k)
+            mj.mj_step2(model, d)
+            self._contacts(k)
+            if d.warning[self.bad_qacc].number != self.bad_count:  # MuJoCo reset the state
+                if self.fell:
+                    n_done = k
+                    break
+                raise SimulationError(
+                    f"at step {k} (t = {t:.6g} s): MuJoCo met a non-finite or huge "
+                    "acceleration (mjWARN_BADQACC) and reset the state", k, t,
+                )  # fmt: skip
+            if on_step is not None:
+                on_step(k + 1, t + self.h, _readonly(d.qpos), _readonly(d.qvel))
+        return self._result(n_done)
+
+    def _observe(self, k: int, t: float) -> None:
+        """Record state k: q9, v9, the corner sites' kinematics, energies, the feet."""
+        d, c, mj, model = self.data, self.contact, self.mj, self.sim.model
+        self.q9[k], self.v9[k] = d.qpos, d.qvel
+        pos, vel, vel6 = c._position, c._velocity, self.vel6
+        pos.flat[:] = d.site_xpos.flat[self.sim._site_xz]
+        out = []
+        for sid in self.sim._sites:
+            mj.mj_objectVelocity(model, d, self.site_obj, sid, vel6, 0)
+            out.append(vel6[3::2].tolist())
+        vel[:] = out
+        c._gap[:] = pos[:, 1]
+        c.step, c.time_s = k, t
+        self.corner_pos[k], self.corner_vel[k] = pos, vel
+        self.pe[k], self.ke[k] = d.energy[0], d.energy[1]
+        self._feet(k)
+
+    def _feet(self, k: int) -> None:
+        """Foot pitch and the slip of a flat foot (as the own engine's ``_update_feet``)."""
+        pos, anchor = self.contact._position.tolist(), self.anchor
+        active = self.contact._active.tolist()
+        for s, (hi, ti) in enumerate(self.sim._foot_corners):
+            (hx, hz), (tx, tz) = pos[hi], pos[ti]
+            self.pitch[s] = foot_pitch_from_corners(hx, hz, tx, tz)
+            ah, at = active[hi], active[ti]
+            self.touch[s] = 1 if (ah or at) else 0
+            if ah and at:
+                if anchor[s] != anchor[s]:
+                    anchor[s] = hx
+                self.slip[k, s] = abs(hx - anchor[s])
+            else:
+                anchor[s] = math.nan
+
+    def _checks(self, k: int, t: float) -> bool:
+        """Run the user check, then the thresholds; return whether a fall starts at state k."""
+        if self.user_check is not None:
+            reason = self.user_check(t, self.q9[k].copy(), self.v9[k].copy(), self.contact)
+            if reason:
+                return self._fall(str(reason), t)
+        if self.thresholds is None:
+            return False
+        code, value = fall_code(self.q9[k], self.pitch, self.touch, self.slip[k], self.thresholds)
+        if code > 0:
+            return self._fall(describe_fall(code, value, self.sim.fall_detector), t)
+        return False
+
+    def _fall(self, reason: str, t: float) -> bool:
+        self.fell, self.fall_reason, self.fall_time = True, reason, t
+        return True
+
+    def _torques(self, k: int, t: float) -> np.ndarray:
+        from twistwalk.sim.stepper import _checked_torques
+
+        if self.controller is None:
+            return self.zero_tau
+        tau = self.controller(t, self.q9[k].copy(), self.v9[k].copy(), self.contact)
+        if type(tau) is not np.ndarray or tau.dtype != np.float64 or tau.shape != (NJ,):
+            tau = _checked_torques(tau, k, t)
+        if not math.isfinite(tau.sum()):
+            raise SimulationError(f"at step {k} (t = {t:.6g} s): non-finite torques {tau}", k, t)
+        return tau
+
+    def _push(self, k: int) -> None:
+        """``qfrc_applied`` = the external forces of step k at the torso origin (J^T F)."""
+        d = self.data
+        d.qfrc_applied[:] = 0.0
+        for j, f in enumerate(self.forces):
+            w = float(self.weights[j, k])
+            if w <= 0.0:
+                continue
+            F = w * np.array([f.force_world_N[0], 0.0, f.force_world_N[1]])
+            self.mj.mj_applyFT(self.sim.model, d, F, np.zeros(3), d.xpos[self.sim._torso],
+                               self.sim._torso, d.qfrc_applied)  # fmt: skip
+            self.ext[k, j] = (F[0], F[2])
+
+    def _contacts(self, k: int) -> None:
+        """Read step k's forces on the corners (world normal z, tangential x) and modes."""
+        mj, model, d, c = self.mj, self.sim.model, self.data, self.contact
+        fl, corner_of = self.force_local, self.sim._geom_corner
+        m = len(c.frames)
+        fn, ft = [0.0] * m, [0.0] * m
+        mode = [NONE] * m
+        deepest = 0.0
+        ncon = d.ncon
+        if ncon:  # each attribute of MuJoCo's contact list is a new array: read them once
+            cons = d.contact
+            geom1, geom2 = cons.geom1.tolist(), cons.geom2.tolist()
+            dist, frames = cons.dist.tolist(), cons.frame.tolist()
+        for i in range(ncon):
+            corner, sign = corner_of.get(geom2[i]), 1.0
+            if corner is None:
+                corner, sign = corner_of.get(geom1[i]), -1.0
+            if corner is None:
+                continue
+            mode[corner] = SEPARATE
+            deepest = max(deepest, -dist[i])
+            mj.mj_contactForce(model, d, i, fl)
+            f0, f1, f2 = fl[0], fl[1], fl[2]
+            f = frames[i]  # rows: normal, tangent 1, tangent 2 (world)
+            fn[corner] += sign * (f[2] * f0 + f[5] * f1 + f[8] * f2)
+            ft[corner] += sign * (f[0] * f0 + f[3] * f1 + f[6] * f2)
+        listed = m - mode.count(NONE)
+        vx = c._velocity[:, 0].tolist()
+        for i in range(m):
+            if fn[i] > 0.0:
+                v = vx[i]
+                mode[i] = STICK if abs(v) <= SLIDE_SPEED_M_S else (
+                    SLIDE_POS if v > 0.0 else SLIDE_NEG)  # fmt: skip
+        force = c._force
+        force[:, 0], force[:, 1] = fn, ft
+        np.greater(force[:, 0], 0.0, out=c._active)
+        self.impulse[k] = force
+        self.mode[k] = mode
+        self.cand[k] = listed
+        niter = int(d.solver_niter[0])
+        self.iters[k] = niter
+        self.resid[k] = d.solver[niter - 1].gradient if niter > 0 else 0.0
+        self.penetration[k] = deepest
+
+    def _result(self, n: int) -> SimResult:
+        nan = np.full(n, np.nan)
+        return SimResult(
+            dt_s=self.h,
+            time_s=self.t0_s + self.h * np.arange(n + 1),
+            q9=self.q9[: n + 1].copy(),
+            v9=self.v9[: n + 1].copy(),
+            torque_Nm=self.tau[:n].copy(),
+            contact_frames=self.sim.contact_frames,
+            contact_impulse_Ns=self.impulse[:n] * self.h,
+            contact_active=self.mode[:n] >= int(ContactMode.STICK),
+            contact_mode=self.mode[:n].copy(),
+            contact_candidates=self.cand[:n].copy(),
+            pgs_iterations=self.iters[:n].copy(),
+            pgs_residual=self.resid[:n].copy(),
+            pgs_converged=self.iters[:n] < self.sim.options.iterations,
+            complementarity_residual=nan,
+            cone_residual=nan.copy(),
+            penetration_residual=self.penetration[:n].copy(),
+            external_force_frames=tuple(f.frame for f in self.forces),
+            external_force_N=self.ext[:n].copy(),
+            corner_position_m=self.corner_pos[: n + 1].copy(),
+            corner_velocity_m_s=self.corner_vel[: n + 1].copy(),
+            kinetic_energy_J=self.ke[: n + 1].copy(),
+            potential_energy_J=self.pe[: n + 1].copy(),
+            foot_slip_m=self.slip[: n + 1].copy(),
+            ground_height_m=0.0,
+            fell=self.fell,
+            fall_reason=self.fall_reason,
+            fall_time_s=self.fall_time,
+            metadata={
+                **self.sim.metadata(),
+                "external_forces": [
+                    dict(dataclasses.asdict(f), force_world_N=list(f.force_world_N))
+                    for f in self.forces
+                ],
+            },
+        )
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
