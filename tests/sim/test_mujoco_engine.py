@@ -1,0 +1,215 @@
+"""MuJoCo as a second engine: the model against Pinocchio, the physics against analytic cases,
+the interface against the own engine's, the errors."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from twistwalk.errors import ModelError, ParameterError
+from twistwalk.gaitopt import load_default_reference
+from twistwalk.model import load_biped
+from twistwalk.sim import ExternalForce, FallDetector, Simulator
+from twistwalk.sim.protocol import ContactView
+
+mujoco = pytest.importorskip("mujoco")
+
+from twistwalk.sim.mjcf import check_mjcf, mjcf_from_biped  # noqa: E402
+from twistwalk.sim.mujoco_engine import MujocoOptions, MujocoSimulator  # noqa: E402
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def biped():
+    return load_biped()
+
+
+@pytest.fixture(scope="module")
+def start(biped):
+    ref = load_default_reference()
+    return biped.stance_to_floating(ref.q[0], ref.v[0], ref.stance)
+
+
+def _standing_q9(biped) -> np.ndarray:
+    """Both feet flat on the ground, legs straight: the corners' lowest point at z = 0."""
+    q9 = np.zeros(9)
+    sim = Simulator(biped, dt_s=1e-3)
+    res = sim.run(q9, np.zeros(9), 0.0)
+    q9[1] = -float(res.corner_position_m[0, :, 1].min())
+    return q9
+
+
+def _pd(q_ref: np.ndarray, kp: float = 2000.0, kd: float = 50.0):
+    def controller(t_s, q9, v9, contact):
+        return kp * (q_ref[3:] - q9[3:]) - kd * v9[3:]
+
+    return controller
+
+
+# ----------------------------------------------------------------------------- the model
+def test_mjcf_equals_pinocchio_to_1e9(biped):
+    sim = MujocoSimulator(biped, 1e-3)
+    rng = np.random.default_rng(7)
+    worst = check_mjcf(mujoco, sim.model, biped, rng.uniform(-1, 1, (5, 9)),
+                       rng.uniform(-3, 3, (5, 9)))  # fmt: skip
+    assert worst < 1e-9
+    assert sim.check_error < 1e-9
+
+
+def test_a_wrong_mjcf_is_refused(biped):
+    text = mjcf_from_biped(biped, 1e-3, MujocoOptions())
+    first_mass = re.search(r'mass="([0-9.e+-]+)"', text)
+    wrong = text.replace(first_mass.group(0), f'mass="{float(first_mass.group(1)) * 1.01}"', 1)
+    model = mujoco.MjModel.from_xml_string(wrong)
+    with pytest.raises(ModelError, match="mass matrix differs from Pinocchio"):
+        check_mjcf(mujoco, model, biped, np.zeros((1, 9)), np.zeros((1, 9)))
+
+
+# ----------------------------------------------------------------------------- physics
+def test_free_fall_is_euler_exact(biped):
+    """Far above the ground, no torque: z_k = z_0 - g h^2 k (k + 1) / 2 (semi-implicit Euler)."""
+    h, n = 1e-3, 100
+    q9 = np.zeros(9)
+    q9[1] = 5.0
+    res = MujocoSimulator(biped, h, fall_detector=None).run(q9, np.zeros(9), n * h)
+    k = np.arange(n + 1)
+    np.testing.assert_allclose(res.q9[:, 1], 5.0 - G * h * h * k * (k + 1) / 2, atol=1e-12)
+    assert not res.contact_active.any()
+    assert (res.contact_candidates == 0).all()
+
+
+def test_standing_robot_carries_its_weight(biped):
+    """Standing under a PD: the four corners carry m g; the forces balance the momentum."""
+    q9 = _standing_q9(biped)
+    h = 1e-3
+    sim = MujocoSimulator(biped, h)
+    res = sim.run(q9, np.zeros(9), 1.0, _pd(q9))
+    assert not res.fell, res.fall_reason
+    import pinocchio as pin
+
+    fm = biped.floating_model
+    mass = sum(inertia.mass for inertia in fm.inertias)
+    force = res.contact_impulse_Ns[-100:] / h
+    np.testing.assert_allclose(force[:, :, 0].sum(axis=1), mass * G, rtol=1e-3)
+    assert res.contact_active[-100:].all()
+    # the forces read are MuJoCo's: the linear momentum M[0:2] v changes by the contact
+    # impulses and gravity (signs and frames of mj_contactForce, to round-off)
+    fd = fm.createData()
+    p = np.array([pin.crba(fm, fd, q)[0:2] @ v for q, v in zip(res.q9, res.v9, strict=True)])
+    impulse = res.contact_impulse_Ns.sum(axis=1)  # (normal z, tangential x)
+    predicted = np.stack([impulse[:, 1], impulse[:, 0] - mass * G * h], axis=1)
+    np.testing.assert_allclose(p[1:] - p[:-1], predicted, atol=1e-6)
+    assert res.foot_slip_m[-1].max() < 1e-4
+    # soft contact: the corners penetrate by a fraction of a millimetre, and say so
+    assert 0.0 < res.penetration_residual[-1] < 2e-3
+
+
+def test_the_push_is_the_impulse_it_says(biped):
+    """A horizontal push on the robot in free flight changes its x momentum by F T."""
+    import pinocchio as pin
+
+    h = 1e-3
+    q9 = np.zeros(9)
+    q9[1] = 5.0
+    push = ExternalForce("torso", (40.0, 0.0), 0.0105, 0.05)  # starts and ends mid-step
+    res = MujocoSimulator(biped, h, fall_detector=None).run(q9, np.zeros(9), 0.1, None, [push])
+    np.testing.assert_allclose(res.external_force_N[10, 0], (20.0, 0.0))  # half of step 10
+    fm = biped.floating_model
+    M = pin.crba(fm, fm.createData(), res.q9[-1])
+    momentum_x = float(M[0] @ res.v9[-1])  # root x is cyclic: M[0] v = m x_c'
+    assert momentum_x == pytest.approx(40.0 * 0.05, rel=1e-6)
+
+
+# ----------------------------------------------------------------------------- interface
+def test_contact_views_follow_the_protocol(biped, start):
+    seen = {}
+
+    def controller(t_s, q9, v9, contact):
+        seen[type(contact).__name__] = isinstance(contact, ContactView)
+        return np.zeros(6)
+
+    MujocoSimulator(biped, 1e-3).run(*start, 0.002, controller)
+    Simulator(biped, dt_s=1e-3).run(*start, 0.002, controller)
+    assert seen == {"MujocoContact": True, "ContactState": True}
+
+
+def test_the_same_result_as_the_own_engine(biped, start):
+    """Same fields, shapes and metadata keys as the own engine's result; the engine named."""
+    h, T = 1e-3, 0.05
+    q9 = _standing_q9(biped)
+    ours = Simulator(biped, dt_s=h).run(q9, np.zeros(9), T, _pd(q9))
+    theirs = MujocoSimulator(biped, h).run(q9, np.zeros(9), T, _pd(q9))
+    assert not (ours.fell or theirs.fell)
+    for name in ("time_s", "q9", "v9", "torque_Nm", "contact_impulse_Ns", "contact_active",
+                 "contact_mode", "corner_position_m", "corner_velocity_m_s", "foot_slip_m",
+                 "kinetic_energy_J", "potential_energy_J"):  # fmt: skip
+        assert getattr(theirs, name).shape == getattr(ours, name).shape, name
+    assert theirs.metadata["engine"] == "mujoco"
+    np.testing.assert_allclose(theirs.time_s, ours.time_s)
+    # the corners are the own engine's definition (sites checked against Pinocchio)
+    np.testing.assert_allclose(theirs.corner_position_m[0], ours.corner_position_m[0], atol=1e-12)
+    np.testing.assert_allclose(theirs.potential_energy_J[0], ours.potential_energy_J[0],
+                               rtol=1e-12)  # fmt: skip
+    assert math.isnan(theirs.complementarity_residual[0])  # not defined for soft contacts
+
+
+def test_deterministic(biped, start):
+    ctl = _pd(start[0])
+    a = MujocoSimulator(biped, 1e-3).run(*start, 0.2, ctl)
+    b = MujocoSimulator(biped, 1e-3).run(*start, 0.2, ctl)
+    np.testing.assert_array_equal(a.q9, b.q9)
+    np.testing.assert_array_equal(a.contact_impulse_Ns, b.contact_impulse_Ns)
+
+
+def test_a_fall_is_detected_and_shown_after(biped, start):
+    """No torque: the robot collapses; the run ends with the reason, or goes on to show it."""
+    sim = MujocoSimulator(biped, 1e-3)
+    res = sim.run(*start, 3.0)
+    assert res.fell and math.isfinite(res.fall_time_s)
+    assert res.fall_reason.split(":")[0] in ("hip_low", "torso_pitch", "left_foot_rotation",
+                                             "right_foot_rotation")  # fmt: skip
+    assert res.time_s[-1] == pytest.approx(res.fall_time_s)
+    more = sim.run(*start, 3.0, post_fall_s=0.2)
+    assert more.fell and more.fall_time_s == res.fall_time_s
+    assert more.time_s[-1] == pytest.approx(res.fall_time_s + 0.2)
+
+
+def test_user_check_ends_the_run(biped, start):
+    def check(t_s, q9, v9, contact):
+        return "stop here" if t_s >= 0.01 else None
+
+    res = MujocoSimulator(biped, 1e-3, fall_detector=FallDetector(check=check)).run(*start, 1.0)
+    assert res.fell and res.fall_reason == "stop here"
+    assert res.fall_time_s == pytest.approx(0.01)
+
+
+# ----------------------------------------------------------------------------- errors
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("timeconst_s", -0.01, "timeconst_s=-0.01 must be a finite number > 0"),
+        ("dampratio", float("nan"), "dampratio=nan must be a finite number > 0"),
+        ("solver", "LCP", r"solver='LCP' must be one of \['Newton', 'CG', 'PGS'\]"),
+        ("iterations", 0, "iterations=0 must be an integer >= 1"),
+        ("sphere_radius_m", True, "sphere_radius_m=True must be a number"),
+    ],
+)
+def test_bad_options_are_refused(field, value, match):
+    with pytest.raises(ParameterError, match=match):
+        MujocoOptions(**{field: value})
+
+
+def test_a_time_constant_below_two_steps_is_refused(biped):
+    with pytest.raises(ParameterError, match=r"below twice the time step 0\.004 s"):
+        MujocoSimulator(biped, 4e-3, MujocoOptions(timeconst_s=0.005))
+
+
+def test_bad_torques_name_the_step(biped, start):
+    from twistwalk.errors import SimulationError
+
+    with pytest.raises(SimulationError, match=r"at step 0 .*expected 6 joint torques"):
+        MujocoSimulator(biped, 1e-3).run(*start, 0.01, lambda t, q, v, c: np.zeros(3))
