@@ -1,190 +1,144 @@
-"""The walking closed loop in twistwalk's simulator and in MuJoCo: speed and trajectories.
+"""The featured walk in both engines: does it walk, how, and how fast.
 
-Both engines walk the scenario's 8 steps (plus the settling phase) with the same
-controller object type, reference and push: the compiled walking controller
-(:class:`twistwalk.control.compiled.CompiledWalkingController`, implicit twisting
-law and contact-feasible projection, the scenario's gains), the bundled gait, the
-50 N hip push at 1.08 s. MuJoCo's model is written from the Pinocchio model as in
-``bench_sim.py`` (same masses, inertias, placements; the contact corners as 5 mm
-spheres; friction 0.7; Euler; default soft contacts).
+The same scenario (the featured controller, the bundled gait, the paper's 50 N hip
+push, 8 steps) is run by :func:`twistwalk.pipeline.run_scenario` in the own engine
+and in MuJoCo (``engine="mujoco"``, default soft contacts): the same controller
+object (:func:`twistwalk.pipeline.scenario.build_controller`), the same fall checks
+(hip height, torso pitch, a touching foot's pitch, the stance foot tipped), the same
+report. Printed per engine: walked or fell (when and why), the landings, the step
+lengths and the speed, the longest tolerance settling, the chattering (torque total
+variation of the stance ankle), and the wall time of the simulation.
 
-* twistwalk: ``Simulator.run`` (PGS, everything recorded), the controller given
-  the :class:`~twistwalk.sim.ContactState`.
-* MuJoCo: the same controller per step, given which corners touched during the
-  last step (a positive normal contact force), ``mj_step``; the push through
-  ``mj_applyFT`` at the torso frame origin, scaled by the step's overlap with its
-  window as in twistwalk.
+Speed peer, in the same run: MuJoCo's bare Python loop (``mj_step`` and the same
+controller, nothing recorded or checked: the loop this benchmark used to time),
+against the MuJoCo engine's full loop (recording, contact forces, fall checks).
 
-Printed: steps per second of both (best of ``--repeats``) and their ratio, and how
-far the two trajectories differ: the largest joint-angle difference over the
-common time, the step lengths (ankle to ankle at each landing) and the landing
-times that each controller detected.
+Exit code: 0 when both engines walk or both fall, 1 when they disagree on walking
+(the walk does not transfer), 2 for bad arguments.
 
-Run: python benchmarks/bench_walking_mujoco.py [--repeats 3] [--steps 8]
-(needs mujoco: pip install mujoco)
+Run: python benchmarks/bench_walking_mujoco.py [--dt 2e-4] [--steps 8] [--repeats 1]
+     [--initial-error 0] [--no-push] [--mj-timeconst-s 0.02]
+(needs mujoco: pip install 'twistwalk[mujoco]')
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import dataclasses
+import sys
 import time
 
 import numpy as np
-from bench_sim import mjcf_from_biped
 
-from twistwalk.control.compiled import CompiledWalkingController
-from twistwalk.control.feasible import FeasibleProjector
 from twistwalk.gaitopt import load_default_reference
 from twistwalk.model import load_biped
-from twistwalk.model.conventions import CONTACT_FRAMES, URDF_JOINTS
-from twistwalk.model.feet import corner_positions
-from twistwalk.pipeline.scenario import ScenarioOptions, contact_limits, tune_for_scenario
-from twistwalk.sim import ExternalForce, Simulator
-
-TARGET_RATIO = 1.0
+from twistwalk.pipeline import featured_options, run_scenario
+from twistwalk.pipeline.scenario import build_controller, make_simulator
+from twistwalk.sim import ExternalForce
 
 
-class _MujocoContact:
-    """What the controller reads of the contacts: the frames and which touched last step."""
+def bare_mujoco_steps_per_s(biped, ref, opts, n_steps: int) -> float:
+    """MuJoCo's bare loop with the same controller: mj_step, the controller, nothing else."""
+    sim = make_simulator(biped, opts, None)  # its checked model, used bare here
+    mj, model = sim.mujoco, sim.model
+    data = mj.MjData(model)
+    q9, v9 = biped.stance_to_floating(ref.q[0], ref.v[0], ref.stance)
+    data.qpos[:], data.qvel[:] = q9, v9
+    ctl = build_controller(opts, biped=biped, reference=ref)
+    geoms = {mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, n): i for i, n in
+             enumerate(sim.contact_frames)}  # fmt: skip
 
-    def __init__(self, mujoco, model) -> None:
-        self.frames = CONTACT_FRAMES
-        self._geom = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n): i
-                      for i, n in enumerate(CONTACT_FRAMES)}  # fmt: skip
-        self.active = np.zeros(len(CONTACT_FRAMES), dtype=bool)
-        self._force = np.zeros(6)
+    class Contact:
+        frames = sim.contact_frames
+        active = np.zeros(4, dtype=bool)
 
-    def update(self, mujoco, model, data) -> None:
-        self.active[:] = False
-        for i in range(data.ncon):
-            c = data.contact[i]
-            for g in (c.geom1, c.geom2):
-                k = self._geom.get(g)
-                if k is not None:
-                    mujoco.mj_contactForce(model, data, i, self._force)
-                    if self._force[0] > 0.0:
-                        self.active[k] = True
-
-
-def make_controller(biped, ref, opts, tuning):
-    """The scenario's default controller: implicit law + contact-feasible projection."""
-    return CompiledWalkingController(
-        biped, ref, tuning["mu1"], tuning["mu2"], opts.boundary_layer, stance=ref.stance,
-        law=opts.law, control_period_s=opts.dt_s,
-        projector=FeasibleProjector(biped, contact_limits(opts)),
-    )  # fmt: skip
-
-
-def run_mujoco(mujoco, model, biped, ctl, q9, v9, push, n_steps):
-    """Walk in MuJoCo; return (wall s, q9 trajectory (n + 1, 9))."""
-    data = mujoco.MjData(model)
-    data.qpos[:] = q9
-    data.qvel[:] = v9
-    mujoco.mj_forward(model, data)
-    contact = _MujocoContact(mujoco, model)
-    h = model.opt.timestep
-    torso = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "torso")
-    weights = push.weights(0.0, h, n_steps)
-    F = np.array([push.force_world_N[0], 0.0, push.force_world_N[1]])
-    zero3 = np.zeros(3)
-    traj = np.empty((n_steps + 1, 9))
-    traj[0] = data.qpos
+    force = np.zeros(6)
+    h = opts.dt_s
     t0 = time.perf_counter()
     for k in range(n_steps):
-        data.ctrl[:] = ctl(k * h, data.qpos.copy(), data.qvel.copy(), contact)
-        data.qfrc_applied[:] = 0.0
-        if weights[k] > 0.0:
-            mujoco.mj_applyFT(model, data, weights[k] * F, zero3, data.xpos[torso], torso,
-                              data.qfrc_applied)  # fmt: skip
-        mujoco.mj_step(model, data)
-        contact.update(mujoco, model, data)
-        traj[k + 1] = data.qpos
-        if data.qpos[1] < -0.5:  # fell (the hip is far below its walking height)
-            traj = traj[: k + 2]
-            break
-    return time.perf_counter() - t0, traj
+        data.ctrl[:] = ctl(k * h, data.qpos.copy(), data.qvel.copy(), Contact)
+        mj.mj_step(model, data)
+        Contact.active[:] = False
+        for i in range(data.ncon):
+            c = data.contact[i]
+            corner = geoms.get(c.geom2, geoms.get(c.geom1))
+            if corner is not None:
+                mj.mj_contactForce(model, data, i, force)
+                Contact.active[corner] |= force[0] > 0.0
+    return n_steps / (time.perf_counter() - t0)
 
 
-def step_lengths(biped, q9, impact_times, h):
-    """Ankle-to-ankle distance at each landing (from the heel corners), m."""
-    out = []
-    for t in impact_times:
-        k = int(round(t / h))
-        if k >= len(q9):
-            break
-        c = corner_positions(biped, q9[k])[0]
-        out.append(abs(c[2, 0] - c[0, 0]))  # right heel - left heel (same offsets)
-    return np.array(out)
+def describe(name: str, res) -> dict:
+    s = res.summary
+    n = res.run_full.calls  # every step simulated, the post-fall ones included
+    tv = s.get("torque_total_variation_Nm_per_s") or [float("nan")]
+    row = {
+        "engine": name,
+        "walked": not s["fell"] and s["steps_completed"] == s["steps_requested"],
+        "fell": s["fell"],
+        "fall": f"t = {s['fall_time_s']:.3f} s in step {s['fall_step']}: {s['fall_reason']}"
+        if s["fell"] else "-",
+        "landings": s["impact_times_s"],
+        "step_lengths_m": s["step_lengths_m"],
+        "speed_m_s": (float(res.run.q9[-1, 0] - res.run.q9[0, 0]) / float(res.run.time_s[-1]))
+        if res.run.calls > 1 else float("nan"),
+        "settling_max_s": s["tolerance_settling_max_s"],
+        "stance_ankle_tv": tv[0],
+        "steps_per_s": n / res.wall_time_s,
+    }  # fmt: skip
+    return row
 
 
-def main() -> None:
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--dt", type=float, default=None, help="time step (default featured)")
     parser.add_argument("--steps", type=int, default=8)
+    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--initial-error", type=float, default=0.0)
+    parser.add_argument("--no-push", action="store_true")
+    parser.add_argument("--mj-timeconst-s", type=float, default=0.02)
     args = parser.parse_args()
     try:
         import mujoco
     except ImportError:
-        raise SystemExit("MuJoCo is not installed: pip install mujoco") from None
+        print("MuJoCo is not installed: pip install 'twistwalk[mujoco]'", file=sys.stderr)
+        return 2
     biped, ref = load_biped(), load_default_reference()
-    opts = ScenarioOptions(law="implicit", contact_feasible=True, steps=args.steps)
-    tuning = tune_for_scenario(biped, ref, opts)
-    h = opts.dt_s
-    n = int(round((opts.steps + 1) * ref.step_time_s / h))
-    q9, v9 = biped.stance_to_floating(ref.q[0], ref.v[0], ref.stance)
-    push = ExternalForce("torso", tuple(opts.push_force_N), opts.push_start_s, opts.push_duration_s)
-    sim = Simulator(biped, dt_s=h, friction_coefficient=opts.friction_coefficient)
-    model = mujoco.MjModel.from_xml_string(mjcf_from_biped(biped, h, opts.friction_coefficient))
-    # warm-up (numba kernels)
-    sim.run(q9, v9, 0.05, make_controller(biped, ref, opts, tuning), [push])
-    best_tw = best_mj = math.inf
-    for _ in range(args.repeats):
-        ctl_tw = make_controller(biped, ref, opts, tuning)
-        t0 = time.perf_counter()
-        res = sim.run(q9, v9, n * h, ctl_tw, [push])
-        best_tw = min(best_tw, time.perf_counter() - t0)
-        ctl_mj = make_controller(biped, ref, opts, tuning)
-        wall, traj_mj = run_mujoco(mujoco, model, biped, ctl_mj, q9, v9, push, n)
-        best_mj = min(best_mj, wall)
-    n_tw, n_mj = len(res.q9) - 1, len(traj_mj) - 1
-    sps_tw, sps_mj = n_tw / best_tw, n_mj / best_mj
-    ratio = sps_tw / sps_mj
-    print(f"walking closed loop, {opts.steps} steps + settling, h = {h} s, best of {args.repeats}:")
-    print(f"  twistwalk Simulator.run + compiled controller: {sps_tw:8.0f} steps/s "
-          f"({n_tw} steps, fell={res.fell})")  # fmt: skip
-    print(f"  MuJoCo {mujoco.__version__} mj_step + the same controller: {sps_mj:8.0f} steps/s "
-          f"({n_mj} steps)")  # fmt: skip
-    verdict = "MET" if ratio >= TARGET_RATIO else "NOT MET"
-    print(f"  speed ratio twistwalk / MuJoCo: {ratio:.2f} (target >= {TARGET_RATIO}: {verdict})")
-    m = min(len(res.q9), len(traj_mj))
-    dq = np.abs(res.q9[:m, 3:] - traj_mj[:m, 3:])
-    k_max, j_max = np.unravel_index(dq.argmax(), dq.shape)
-    worst = dq.max(axis=0)
-    per_joint = ", ".join(f"{name} {x:.3f}" for name, x in zip(URDF_JOINTS, worst, strict=True))
-    print(f"trajectories over the common {m * h:.2f} s: max |joint angle difference| "
-          f"{dq.max():.4f} rad ({URDF_JOINTS[j_max]} at t = {k_max * h:.3f} s), "
-          f"mean {dq.mean():.4f} rad; hip x at the end: twistwalk {res.q9[m - 1, 0]:.4f} m, "
-          f"MuJoCo {traj_mj[m - 1, 0]:.4f} m")  # fmt: skip
-    print(f"  max per joint (rad): {per_joint}")
-    imp_tw = np.asarray(ctl_tw.log().impact_times_s)
-    imp_mj = np.asarray(ctl_mj.log().impact_times_s)
-    print(f"landings detected: twistwalk {imp_tw.size}, MuJoCo {imp_mj.size}")
-    print(f"  twistwalk times (s): {np.array2string(imp_tw, precision=3)}")
-    print(f"  MuJoCo    times (s): {np.array2string(imp_mj, precision=3)}")
-    k = min(imp_tw.size, imp_mj.size)
-    if k:
-        print(f"  max |impact time difference| over the first {k}: "
-              f"{np.abs(imp_tw[:k] - imp_mj[:k]).max() * 1e3:.1f} ms")  # fmt: skip
-    L_tw = step_lengths(biped, res.q9, imp_tw, h)
-    L_mj = step_lengths(biped, traj_mj, imp_mj, h)
-    print(f"step lengths (m): twistwalk {np.array2string(L_tw, precision=4)}")
-    print(f"                  MuJoCo    {np.array2string(L_mj, precision=4)}")
-    k = min(L_tw.size, L_mj.size)
-    if k:
-        print(f"  max |step length difference|: {np.abs(L_tw[:k] - L_mj[:k]).max() * 1e3:.1f} mm "
-              f"(reference step length {ref.options.step_length_m:.3f} m)")  # fmt: skip
+    base = featured_options(steps=args.steps, initial_error_rad=args.initial_error,
+                            push=not args.no_push, mj_timeconst_s=args.mj_timeconst_s,
+                            **({} if args.dt is None else {"dt_s": args.dt}))  # fmt: skip
+    rows = []
+    for engine in ("twistwalk", "mujoco"):
+        opts = dataclasses.replace(base, engine=engine)
+        best = None
+        for _ in range(max(1, args.repeats)):
+            res = run_scenario(biped, ref, opts)
+            if best is None or res.wall_time_s < best.wall_time_s:
+                best = res
+        rows.append(describe(engine, best))
+    n_bare = min(int(best.sim.n_steps), 20000)  # MuJoCo's walk, up to its fall
+    bare = max(bare_mujoco_steps_per_s(biped, ref, opts, n_bare) for _ in range(args.repeats))
+    push = "off" if args.no_push else f"{base.push_force_N} N at {base.push_start_s} s"
+    print(f"featured controller, {args.steps} steps, h = {base.dt_s:g} s, push {push}, initial "
+          f"error {args.initial_error} rad; MuJoCo {mujoco.__version__}, contact time constant "
+          f"{args.mj_timeconst_s} s")  # fmt: skip
+    for r in rows:
+        verdict = "WALKED" if r["walked"] else ("FELL " + r["fall"] if r["fell"] else "STOPPED")
+        print(f"  {r['engine']:9s}: {verdict}")
+        print(f"    landings (s): {np.array2string(np.array(r['landings']), precision=3)}")
+        print(f"    step lengths (m): {np.array2string(np.array(r['step_lengths_m']), precision=4)}"
+              f"; mean speed {r['speed_m_s']:.3f} m/s (reference "
+              f"{ref.options.step_length_m / ref.step_time_s:.3f})")  # fmt: skip
+        settle = "never" if r["settling_max_s"] is None else f"{r['settling_max_s']:.3f} s"
+        print(f"    longest tolerance settling: {settle}; stance-ankle torque total variation "
+              f"{r['stance_ankle_tv']:.3g} N m/s; {r['steps_per_s']:.0f} steps/s")
+    ratio = rows[1]["steps_per_s"] / bare
+    print(f"  MuJoCo engine loop {rows[1]['steps_per_s']:.0f} steps/s against MuJoCo's bare Python "
+          f"loop with the same controller {bare:.0f} steps/s (same run): {ratio:.2f}x")
+    agree = rows[0]["walked"] == rows[1]["walked"]
+    print("engines agree on walking: " + ("yes" if agree else "NO (the walk does not transfer)"))
+    return 0 if agree else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -108,6 +108,10 @@ def _featured(nominal: Mapping[str, float]) -> dict[str, Any]:
     return dict(FEATURED)
 
 
+def _featured_at_h(nominal: Mapping[str, float]) -> dict[str, Any]:
+    return {k: v for k, v in FEATURED.items() if k != "dt_s"}
+
+
 def _pd(nominal: Mapping[str, float]) -> dict[str, Any]:
     g = pd_gains(nominal["mu1"], nominal["mu2"], nominal["boundary_layer"])
     return {
@@ -176,6 +180,12 @@ register_controller(
     "the featured controller, the default of `twistwalk simulate` (twistwalk/featured.py: "
     "implicit twisting, projection, stance-ankle gains adapted to the authority, its h)",
     _featured,
+)
+register_controller(
+    "featured-h",
+    "the featured controller at the spec's time step (every FEATURED field but dt_s, which the "
+    "spec sets: an axis or [base])",
+    _featured_at_h,
 )
 register_controller(
     "pd",

@@ -17,6 +17,11 @@ Definitions
   its values >= 0): walking outward from the value nearest 0, the largest
   ``|x|`` up to which every cell recovered (fall fraction 0); ``None`` if the
   first cell (the push nearest 0) already fails.
+* **Engines**: when ``engine`` is an axis, every table is per controller *and*
+  engine (the rows are relabelled ``controller [engine]`` and the ``engine``
+  axis leaves the cell axes, :func:`split_by_engine`), and
+  :func:`marginal_table` gives, per engine and per value of each other axis, the
+  runs that recovered: where each engine's walk ends.
 """
 
 from __future__ import annotations
@@ -33,8 +38,10 @@ __all__ = [
     "REPORT_NAME",
     "cell_table",
     "controller_table",
+    "marginal_table",
     "markdown_report",
     "recovery_boundary",
+    "split_by_engine",
     "write_report",
 ]
 
@@ -49,6 +56,29 @@ def _failed(row: dict[str, Any]) -> bool:
         or bool(m.get("fell"))
         or (m.get("steps_completed") or 0) < (m.get("steps_requested") or 0)
     )
+
+
+def split_by_engine(
+    rows: list[dict[str, Any]], axes: tuple[str, ...]
+) -> tuple[list[dict[str, Any]], tuple[str, ...]]:
+    """Rows relabelled ``controller [engine]`` and the axes without ``engine`` (else as given)."""
+    if "engine" not in axes:
+        return rows, axes
+    out = [{**r, "controller": f"{r['controller']} [{r['params'].get('engine')}]"} for r in rows]
+    return out, tuple(a for a in axes if a != "engine")
+
+
+def marginal_table(rows: list[dict[str, Any]], axes: tuple[str, ...]) -> dict[str, dict]:
+    """Per axis, per controller (and engine), per value: ``[recovered, runs]``."""
+    out: dict[str, dict] = {}
+    for axis in axes:
+        table: dict[str, dict] = {}
+        for r in rows:
+            cell = table.setdefault(r["controller"], {}).setdefault(r["params"].get(axis), [0, 0])
+            cell[0] += 0 if _failed(r) else 1
+            cell[1] += 1
+        out[axis] = table
+    return out
 
 
 def cell_table(rows: list[dict[str, Any]], axes: tuple[str, ...]) -> dict[str, dict]:
@@ -141,6 +171,7 @@ def markdown_report(
     spec: dict[str, Any], rows: list[dict[str, Any]], axes: tuple[str, ...], figures: list[str]
 ) -> str:
     """Return the markdown report of a campaign (a pure function of its rows)."""
+    rows, axes = split_by_engine(rows, axes)
     lines = [f"# Campaign `{spec['name']}`", "",
              f"{len(rows)} stored runs; steps per run: {spec['steps']}; controllers: "
              f"{', '.join(spec['controllers'])}; axes: {', '.join(axes) or '(none)'}; "
@@ -183,6 +214,18 @@ def markdown_report(
                     text += " (no fall in the grid)"
                 vals.append(text)
             lines.append(f"| {_fmt(y)} | {d} | " + " | ".join(vals) + " |")
+    if len(axes) > 2 or any(" [" in t["controller"] for t in controller_table(rows)):
+        lines += ["", "## Recovered runs per value of each axis", "",
+                  "Runs that recovered / runs, over every other axis.", ""]  # fmt: skip
+        for axis, table in marginal_table(rows, axes).items():
+            ctls = sorted(table)
+            values = sorted({v for t in table.values() for v in t}, key=lambda v: (v is None, v))
+            lines += [f"| {axis} | " + " | ".join(ctls) + " |", "|---|" + "---|" * len(ctls)]
+            for v in values:
+                cells = [table[c].get(v) for c in ctls]
+                lines.append(f"| {_fmt(v)} | " + " | ".join(
+                    "—" if c is None else f"{c[0]}/{c[1]}" for c in cells) + " |")  # fmt: skip
+            lines.append("")
     errs = [r for r in rows if r["status"] == "error"]
     if errs:
         lines += ["", f"## Error rows ({len(errs)})", ""]
@@ -213,6 +256,8 @@ def write_report(out_dir: str | Path, figures: bool = True) -> dict[str, Path]:
         paths = {"results.csv": store.write_csv(axes)}
     finally:
         store.close()
+    all_axes, store_rows = axes, rows
+    rows, axes = split_by_engine(rows, axes)
     names: list[str] = []
     if figures and rows:
         from twistwalk.campaign.plots import plot_heatmaps, plot_recovery_boundary
@@ -222,11 +267,16 @@ def write_report(out_dir: str | Path, figures: bool = True) -> dict[str, Path]:
             recovery_boundary(rows, axes), axes, out / "recovery_boundary.png"
         )
         names = ["heatmaps.png", "recovery_boundary.png"]
-    (out / REPORT_NAME).write_text(markdown_report(spec, rows, axes, names), encoding="utf-8")
+    report = markdown_report(spec, store_rows, all_axes, names)
+    (out / REPORT_NAME).write_text(report, encoding="utf-8")
     tables = {
         "spec": spec,
         "controllers": controller_table(rows),
         "recovery_boundary": recovery_boundary(rows, axes),
+        "recovered_per_axis_value": {
+            axis: {c: {json.dumps(v): cell for v, cell in t.items()} for c, t in table.items()}
+            for axis, table in marginal_table(rows, axes).items()
+        },
     }
     (out / "report.json").write_text(json.dumps(tables, indent=2) + "\n", encoding="utf-8")
     paths[REPORT_NAME] = out / REPORT_NAME

@@ -81,7 +81,19 @@ SCENARIO_AXES: dict[str, str] = {
     "tol_v_rad_s": "float",
     "initial_error_rad": "float",
     "seed": "int",
+    "engine": "str",
+    "mj_timeconst_s": "float",
+    "mj_dampratio": "float",
+    "mj_sphere_radius_m": "float",
+    "delay_s": "float",
+    "actuator_lag_s": "float",
+    "rate_noise_rad_s": "float",
+    "angle_noise_rad": "float",
+    "quantisation_rad": "float",
+    "parasitic_seed": "int",
 }
+#: The values a text axis takes.
+AXIS_CHOICES: dict[str, tuple[str, ...]] = {"engine": ("twistwalk", "mujoco")}
 #: Scale factors of the *simulated* robot (the controller keeps the nominal model):
 #: every link's ``<mass>`` and every ``<inertia>`` of the URDF
 #: (:func:`twistwalk.model.urdf.scaled_urdf_text`).
@@ -98,7 +110,7 @@ AXIS_KINDS: dict[str, str] = {
 #: kept so that a declared-but-missing axis is refused with its reason).
 NOT_AVAILABLE_AXES: dict[str, str] = {}
 
-Value = bool | int | float
+Value = bool | int | float | str
 
 
 def canonical_json(obj: Any) -> str:
@@ -109,6 +121,12 @@ def canonical_json(obj: Any) -> str:
 def _coerce(axis: str, value: Any, where: str) -> Value:
     """Return ``value`` as the kind of ``axis`` or raise SpecError."""
     kind = AXIS_KINDS[axis]
+    if kind == "str":
+        if value not in AXIS_CHOICES[axis]:
+            raise SpecError(
+                f"{where}: {axis} = {value!r} must be one of {list(AXIS_CHOICES[axis])}"
+            )
+        return str(value)
     if kind == "bool":
         if not isinstance(value, bool):
             raise SpecError(f"{where}: {axis} = {value!r} must be true or false")
@@ -416,6 +434,34 @@ PRESETS: dict[str, dict[str, Any]] = {
         "description": "link masses and inertias of the simulated robot x0.7-1.3 (the "
                        "controller keeps the nominal model), with the paper's 50 N push",
         "grid": {"mass_scale": [0.7, 0.85, 1.0, 1.15, 1.3], "inertia_scale": [0.7, 1.0, 1.3]},
+    },
+    "transfer": {
+        "name": "transfer", "steps": 8, "controllers": ["featured-h"],
+        "description": "the paper's scenario (8 steps, 50 N push) in both engines: time step x "
+                       "MuJoCo contact time constant x initial error (the own engine ignores the "
+                       "time constant: its cells repeat)",
+        "grid": {"engine": ["twistwalk", "mujoco"], "dt_s": [2e-4, 5e-4, 1e-3, 2e-3],
+                 "mj_timeconst_s": [0.005, 0.01, 0.02, 0.04],
+                 "initial_error_rad": [0.0, 0.02, 0.05]},
+        "base": {"push_start_s": 1.08},
+    },
+    "parasitic": {
+        "name": "parasitic", "steps": 8, "controllers": ["featured-h"],
+        "description": "the paper's scenario at h = 1e-3 s in both engines with a measurement "
+                       "delay, an actuator lag and rate noise, one at a time and together",
+        "grid": {"engine": ["twistwalk", "mujoco"],
+                 "delay_s": [0.0, 1e-3, 2e-3, 4e-3], "actuator_lag_s": [0.0, 2e-3, 5e-3, 1e-2],
+                 "rate_noise_rad_s": [0.0, 0.02]},
+        "base": {"dt_s": 1e-3, "push_start_s": 1.08},
+    },
+    "push-map-mujoco": {
+        "name": "push-map-mujoco", "steps": 3, "controllers": ["featured-h"],
+        "description": "mid-step hip pushes of 0.07 s, 0-200 N both ways, in both engines "
+                       "(h = 1e-3 s): the recovery boundary per engine",
+        "grid": {"engine": ["twistwalk", "mujoco"],
+                 "push_fx_N": sorted({*_FORCES, *(-f for f in _FORCES)}),
+                 "push_phase": [0.5]},
+        "base": {"dt_s": 1e-3},
     },
     "friction": {
         "name": "friction", "steps": 4, "controllers": _ALL,

@@ -836,12 +836,14 @@ def run_scenario(
     reference = reference or load_default_reference()
     tuning, auth = _scenario_tuning(biped, reference, options, tuning, feasible_settling)
     ctl = _controller(biped, reference, options, tuning)
-    loop = ParasiticLoop(ctl, options.parasitic, options.dt_s)
+    # the loop only with parasitic dynamics (without, it is the identity: 10 us a call saved)
+    loop = ParasiticLoop(ctl, options.parasitic, options.dt_s) if options.parasitic.active else None
     direction = initial_error_direction(biped, reference, options.initial_error_rad)
-    res, wall = _simulate(biped if sim_biped is None else sim_biped, reference, options, loop,
-                          direction, progress)  # fmt: skip
+    res, wall = _simulate(biped if sim_biped is None else sim_biped, reference, options,
+                          ctl if loop is None else loop, direction, progress)  # fmt: skip
     log = ctl.log()
-    run_full = record_run(biped, res, log, options, reference, direction, loop.record())
+    run_full = record_run(biped, res, log, options, reference, direction,
+                          None if loop is None else loop.record())  # fmt: skip
     run_full, res = _end_of_walk(run_full, res, options)
     run = run_full
     if res.fell:  # metrics up to the sample that detected the fall (included)

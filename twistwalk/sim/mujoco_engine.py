@@ -48,17 +48,20 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from twistwalk.errors import EngineUnavailableError, ParameterError, SimulationError
 from twistwalk.model.biped import Biped
 from twistwalk.model.conventions import CONTACT_FRAMES, SIDES
 from twistwalk.model.feet import foot_pitch_from_corners
+from twistwalk.sim._kernels.kinematics import trajectory_corners
 from twistwalk.sim._kernels.layout import NJ, NV
 from twistwalk.sim._kernels.modes import ContactMode
 from twistwalk.sim.events import FallDetector, describe_fall, fall_code
 from twistwalk.sim.mjcf import check_mjcf, mjcf_from_biped
 from twistwalk.sim.options import DEFAULT_DT_S, DEFAULT_FRICTION, SimOptions
 from twistwalk.sim.result import SimResult
+from twistwalk.sim.simmodel import build_sim_model
 
 __all__ = [
     "MUJOCO_CONES",
@@ -172,8 +175,9 @@ class MujocoContact:
     views valid during the call.
     """
 
-    def __init__(self, frames: tuple[str, ...], dt_s: float) -> None:
+    def __init__(self, frames: tuple[str, ...], dt_s: float, velocity_fn: Any = None) -> None:
         self.frames = frames
+        self._velocity_fn = velocity_fn
         self._index = {name: i for i, name in enumerate(frames)}
         self.step = 0
         self.time_s = 0.0
@@ -209,7 +213,9 @@ class MujocoContact:
 
     @property
     def velocity_m_s(self) -> np.ndarray:
-        """(m, 2) corner velocities (x, z) at the current state."""
+        """(m, 2) corner velocities (x, z) at the current state (computed when read)."""
+        if self._velocity_fn is not None:
+            self._velocity_fn(self._velocity)
         return self._views["velocity"]
 
     @property
@@ -287,6 +293,9 @@ class MujocoSimulator:
             self.mujoco, self.model, biped, rng.uniform(-0.6, 0.6, (3, NV)),
             rng.uniform(-2.0, 2.0, (3, NV)),
         )  # fmt: skip
+        # the own engine's planar corner kinematics, for the record (one definition)
+        sim_opts = SimOptions(dt_s=self.dt_s, fall_detector=None)
+        self.sim_model = build_sim_model(pin.Model(biped.floating_model), sim_opts)
         obj = self.mujoco.mjtObj
         self._sites = [self.mujoco.mj_name2id(self.model, obj.mjOBJ_SITE, n)
                        for n in self.contact_frames]  # fmt: skip
@@ -361,7 +370,7 @@ class _MujocoRun:
                 )  # fmt: skip
         self.forces = tuple(forces)
         self.weights = np.array([f.weights(self.t0_s, self.h, self.n) for f in self.forces])
-        self.contact = MujocoContact(sim.contact_frames, self.h)
+        self.contact = MujocoContact(sim.contact_frames, self.h, self._site_velocities)
         m = len(sim.contact_frames)
         n = self.n
         self.q9 = np.zeros((n + 1, NV))
@@ -374,8 +383,6 @@ class _MujocoRun:
         self.resid = np.zeros(n)
         self.penetration = np.zeros(n)
         self.ext = np.zeros((n, len(self.forces), 2))
-        self.corner_pos = np.zeros((n + 1, m, 2))
-        self.corner_vel = np.zeros((n + 1, m, 2))
         self.ke = np.zeros(n + 1)
         self.pe = np.zeros(n + 1)
         self.slip = np.full((n + 1, 2), np.nan)
@@ -428,20 +435,21 @@ class _MujocoRun:
 
     def _observe(self, k: int, t: float) -> None:
         """Record state k: q9, v9, the corner sites' kinematics, energies, the feet."""
-        d, c, mj, model = self.data, self.contact, self.mj, self.sim.model
+        d, c = self.data, self.contact
         self.q9[k], self.v9[k] = d.qpos, d.qvel
-        pos, vel, vel6 = c._position, c._velocity, self.vel6
+        pos = c._position  # the corner sites (checked against Pinocchio's corners)
         pos.flat[:] = d.site_xpos.flat[self.sim._site_xz]
-        out = []
-        for sid in self.sim._sites:
-            mj.mj_objectVelocity(model, d, self.site_obj, sid, vel6, 0)
-            out.append(vel6[3::2].tolist())
-        vel[:] = out
         c._gap[:] = pos[:, 1]
         c.step, c.time_s = k, t
-        self.corner_pos[k], self.corner_vel[k] = pos, vel
         self.pe[k], self.ke[k] = d.energy[0], d.energy[1]
         self._feet(k)
+
+    def _site_velocities(self, out: np.ndarray) -> None:
+        """Write the corner sites' (x, z) velocities at the current state into ``out``."""
+        mj, model, d, vel6 = self.mj, self.sim.model, self.data, self.vel6
+        for i, sid in enumerate(self.sim._sites):
+            mj.mj_objectVelocity(model, d, self.site_obj, sid, vel6, 0)
+            out[i, 0], out[i, 1] = vel6[3], vel6[5]
 
     def _feet(self, k: int) -> None:
         """Foot pitch and the slip of a flat foot (as the own engine's ``_update_feet``)."""
@@ -528,12 +536,6 @@ class _MujocoRun:
             fn[corner] += sign * (f[2] * f0 + f[5] * f1 + f[8] * f2)
             ft[corner] += sign * (f[0] * f0 + f[3] * f1 + f[6] * f2)
         listed = m - mode.count(NONE)
-        vx = c._velocity[:, 0].tolist()
-        for i in range(m):
-            if fn[i] > 0.0:
-                v = vx[i]
-                mode[i] = STICK if abs(v) <= SLIDE_SPEED_M_S else (
-                    SLIDE_POS if v > 0.0 else SLIDE_NEG)  # fmt: skip
         force = c._force
         force[:, 0], force[:, 1] = fn, ft
         np.greater(force[:, 0], 0.0, out=c._active)
@@ -547,16 +549,25 @@ class _MujocoRun:
 
     def _result(self, n: int) -> SimResult:
         nan = np.full(n, np.nan)
+        q9, v9 = self.q9[: n + 1], self.v9[: n + 1]
+        m = len(self.sim.contact_frames)
+        pos, vel = np.zeros((n + 1, m, 2)), np.zeros((n + 1, m, 2))
+        trajectory_corners(q9, v9, self.sim.sim_model, pos, vel)
+        mode = self.mode[:n].copy()
+        loaded = self.impulse[:n, :, 0] > 0.0
+        vx = vel[:n, :, 0]
+        slide = np.where(vx > 0.0, SLIDE_POS, SLIDE_NEG)
+        mode[loaded] = np.where(np.abs(vx) <= SLIDE_SPEED_M_S, STICK, slide)[loaded]
         return SimResult(
             dt_s=self.h,
             time_s=self.t0_s + self.h * np.arange(n + 1),
-            q9=self.q9[: n + 1].copy(),
-            v9=self.v9[: n + 1].copy(),
+            q9=q9.copy(),
+            v9=v9.copy(),
             torque_Nm=self.tau[:n].copy(),
             contact_frames=self.sim.contact_frames,
             contact_impulse_Ns=self.impulse[:n] * self.h,
-            contact_active=self.mode[:n] >= int(ContactMode.STICK),
-            contact_mode=self.mode[:n].copy(),
+            contact_active=loaded,
+            contact_mode=mode,
             contact_candidates=self.cand[:n].copy(),
             pgs_iterations=self.iters[:n].copy(),
             pgs_residual=self.resid[:n].copy(),
@@ -566,8 +577,8 @@ class _MujocoRun:
             penetration_residual=self.penetration[:n].copy(),
             external_force_frames=tuple(f.frame for f in self.forces),
             external_force_N=self.ext[:n].copy(),
-            corner_position_m=self.corner_pos[: n + 1].copy(),
-            corner_velocity_m_s=self.corner_vel[: n + 1].copy(),
+            corner_position_m=pos,
+            corner_velocity_m_s=vel,
             kinetic_energy_J=self.ke[: n + 1].copy(),
             potential_energy_J=self.pe[: n + 1].copy(),
             foot_slip_m=self.slip[: n + 1].copy(),

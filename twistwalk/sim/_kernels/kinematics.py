@@ -14,7 +14,7 @@ from numba import njit
 from twistwalk.model.feet import point_in_world
 from twistwalk.sim._kernels.layout import SimModel
 
-__all__ = ["joint_frames", "kinetic_energy", "point_kinematics"]
+__all__ = ["joint_frames", "kinetic_energy", "point_kinematics", "trajectory_corners"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -128,3 +128,22 @@ def kinetic_energy(M: np.ndarray, v: np.ndarray) -> float:
             s_ += 2.0 * M[a, b] * v[b]
         ke += v[a] * s_
     return 0.5 * ke
+
+
+@njit(cache=True, error_model="numpy")
+def trajectory_corners(
+    q9: np.ndarray, v9: np.ndarray, model: SimModel, position: np.ndarray, velocity: np.ndarray
+) -> None:
+    """Contact point positions and velocities of every state of a trajectory, in one call.
+
+    ``q9``, ``v9``: (n, 9); ``position``, ``velocity``: (n, m, 2), filled by
+    :func:`joint_frames` and :func:`point_kinematics` at each state (the second
+    engine records the corners with the own engine's definition).
+    """
+    nv = q9.shape[1]
+    m = model.contact_col.shape[0]
+    fx, fz, fth = np.zeros(nv), np.zeros(nv), np.zeros(nv)
+    gap, jac = np.zeros(m), np.zeros((2 * m, nv))
+    for k in range(q9.shape[0]):
+        joint_frames(q9[k], model, fx, fz, fth)
+        point_kinematics(v9[k], model, fx, fz, fth, position[k], velocity[k], gap, jac)
