@@ -1151,7 +1151,8 @@ def _add_campaign(sub: argparse._SubParsersAction) -> None:
         help="robustness campaign: many walks on Dask, stored, resumable, reported",
         description=(
             "Run every scenario of SPEC (a TOML file or a preset: smoke, push-map, initial-error, "
-            "model-uncertainty, friction) with every controller it names, on a Dask "
+            "model-uncertainty, friction, transfer, parasitic, push-map-mujoco) with every "
+            "controller it names, in the engine it names (axis engine), on a Dask "
             "LocalCluster (one worker process per core) or an "
             "existing scheduler. Each finished run is committed to DIR/results.sqlite before it "
             "is counted; the same command resumes an interrupted campaign. Writes "

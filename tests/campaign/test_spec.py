@@ -71,7 +71,7 @@ def test_the_registry_holds_each_law_once():
         for n in CONTROLLERS
         if n != "zmp-remedy"  # paper-cf with the ZMP margin fixed
     ]
-    assert len(keys) == len(set(keys)) == 12
+    assert len(keys) == len(set(keys)) == 13  # featured-h: featured without its h
 
 
 def test_the_featured_controller_is_simulate_s_default_and_refuses_its_fields_as_axes():
@@ -114,7 +114,7 @@ def test_toml_file_round_trip(tmp_path):
     [
         (
             {"grid": {"pushfx": [1.0]}},
-            "[grid] pushfx: unknown axis 'pushfx' (known: boundary_layer,",
+            "[grid] pushfx: unknown axis 'pushfx' (known: actuator_lag_s, angle_noise_rad, ",
         ),
         ({"grid": {"push_fx_N": []}}, "[grid] push_fx_N: the list of values is empty"),
         ({"grid": {"push_fx_N": [1.0, 1.0]}}, "[grid] push_fx_N: values [1.0, 1.0] repeat"),
@@ -126,8 +126,8 @@ def test_toml_file_round_trip(tmp_path):
         (
             {"controllers": ["nope"]},
             "controller 'nope' is not registered (known: bl-1e-2, bl-1e-2-cf, bl-1e-3, "
-            "bl-1e-3-cf, featured, implicit, implicit-cf, paper, paper-cf, pd, sign, sign-cf, "
-            "zmp-remedy)",
+            "bl-1e-3-cf, featured, featured-h, implicit, implicit-cf, paper, paper-cf, pd, sign, "
+            "sign-cf, zmp-remedy)",
         ),
         (
             {"grid": {"push_phase": [0.1], "push_start_s": [1.0]}},
@@ -238,7 +238,8 @@ def test_store_refuses_another_spec_to_the_letter_and_never_duplicates(tmp_path)
         (
             ["campaign", "friction-x"],
             "SPEC 'friction-x' is neither a TOML file nor a preset "
-            "(presets: friction, initial-error, model-uncertainty, push-map, smoke)",
+            "(presets: friction, initial-error, model-uncertainty, parasitic, push-map, "
+            "push-map-mujoco, smoke, transfer)",
         ),
     ],
 )
