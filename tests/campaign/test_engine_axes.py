@@ -39,7 +39,8 @@ def test_parasitic_preset_and_axes():
 
 
 def test_a_text_axis_takes_its_choices_only():
-    with pytest.raises(SpecError, match=r"engine = 'bullet' must be one of \['twistwalk', 'mujoco'\]"):
+    match = r"engine = 'bullet' must be one of \['twistwalk', 'mujoco'\]"
+    with pytest.raises(SpecError, match=match):
         CampaignSpec.from_dict({"name": "t", "steps": 1, "controllers": ["featured-h"],
                                 "grid": {"engine": ["bullet"]}})  # fmt: skip
 
