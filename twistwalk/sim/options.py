@@ -58,8 +58,11 @@ class SimOptions:
     contact rows' speculative bias ``g / h`` assumes ``theta = 1``, so a landing
     with ``theta < 1`` sinks by about ``(1 - theta) h |v_n|``: 0.5 mm flat, 1.5
     mm heel first from 5 cm at ``theta = 0.5``, against 1e-9 m at 1);
-    ``gravity_m_s2`` is the (x, z) gravity vector (``Simulator(gravity=...)``
-    also takes True / False). The result metadata is :meth:`to_metadata`.
+    ``contact_margin_m`` (m): a contact point enters the step's contact problem
+    when its gap or its predicted free-motion gap ``g + h J_n v_free`` is at
+    most this; ``gravity_m_s2`` is the (x, z) gravity vector
+    (``Simulator(gravity=...)`` also takes True / False). The result metadata
+    is :meth:`to_metadata`.
 
     Raises
     ------

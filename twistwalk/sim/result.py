@@ -36,7 +36,7 @@ __all__ = [
 ]
 
 #: Contact status codes of :attr:`SimResult.contact_mode` (:class:`ContactMode`).
-MODE_NONE = ContactMode.NONE  # not a candidate (predicted gap above the margin)
+MODE_NONE = ContactMode.NONE  # not a candidate (gap and predicted gap above the margin)
 MODE_SEPARATE = ContactMode.SEPARATE  # candidate, no normal impulse
 MODE_STICK = ContactMode.STICK  # impulse, zero tangential velocity
 MODE_SLIDE_POS = ContactMode.SLIDE_POS  # impulse, sliding towards +x (p_t = -mu p_n)

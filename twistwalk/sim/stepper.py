@@ -26,9 +26,15 @@ and ``q9`` integrates linearly). Step ``k``, from ``t_k = t_0 + k h`` to
    over the part of the step inside each force's window) make the
    generalised force ``Q``.
 3. Free velocity ``v_free = v_k + h M^-1 (Q - b)`` (Cholesky of ``M``).
-4. Candidate contacts: the points whose predicted gap
-   ``g_i + h J_n,i v_free`` is ``<= contact_margin_m`` (gap ``g_i`` = height
-   above the ground plane ``z = ground_height_m``).
+4. Candidate contacts: the points whose gap ``g_i`` (height above the ground
+   plane ``z = ground_height_m``) or predicted gap ``g_i + h J_n,i v_free`` is
+   ``<= contact_margin_m``. The current gap keeps every point on or near the
+   ground in the problem whatever its free motion (the torques that hold a
+   flat foot can, without the ground, lift a resting corner by more than the
+   margin within a step: ``h J_n v_free`` grows as ``h^2``, 1.3 mm at h = 2e-3
+   s in the featured walk); the predicted gap adds the points that reach the
+   ground within the step. The speculative bias below keeps a candidate with
+   ``g_i > 0`` from acting early.
 5. Frictional contact problem at the velocity level in the impulses ``p``:
    ``u = W p + c`` with the Delassus matrix ``W = J M^-1 J^T`` and
    ``c = J v_free + bias``; Signorini ``u_n >= 0 _|_ p_n >= 0`` and Coulomb
@@ -379,7 +385,9 @@ class Simulator:
     ground_height_m : float
         Height of the flat ground.
     contact_margin_m : float
-        A contact is a candidate when its predicted gap is below this (m).
+        A contact is a candidate (enters the contact problem of the step) when
+        its gap or its predicted free-motion gap ``g + h J_n v_free`` is at
+        most this (m, default 1e-3; step 4 of the module docstring).
     gap_correction : float
         Fraction ``beta`` in [0, 1] of a penetration removed per step.
     pgs_max_iterations : int

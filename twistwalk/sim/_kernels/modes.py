@@ -46,7 +46,7 @@ __all__ = [
 class ContactMode(IntEnum):
     """Contact mode codes (of the solver and of :attr:`SimResult.contact_mode`)."""
 
-    NONE = -1  # not a candidate (predicted gap above the margin)
+    NONE = -1  # not a candidate (gap and predicted gap above the margin)
     SEPARATE = 0  # candidate, no normal impulse
     STICK = 1  # impulse, zero tangential velocity
     SLIDE_POS = 2  # impulse, sliding towards +x (p_t = -mu p_n)

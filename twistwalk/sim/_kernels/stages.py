@@ -198,9 +198,17 @@ def free_velocity(model: SimModel, d: SimData, torque: np.ndarray) -> int:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def find_candidates(model: SimModel, d: SimData) -> int:
-    """Store the contacts whose predicted gap ``g + h J_n v_free`` is within the margin.
+    """Store the contacts whose gap ``g`` or predicted gap ``g + h J_n v_free`` is <= the margin.
 
-    Into ``candidates``; returns their number.
+    Into ``candidates``; returns their number. The current gap admits every
+    point on, under or just above the ground, whatever its free motion: the
+    torques that hold a flat foot on the ground can, without the ground, lift a
+    resting corner by more than the margin within one step (``h J_n v_free``
+    grows as ``h^2``; 1.3 mm at h = 2e-3 s in the featured walk), and a resting
+    corner left out of the problem sinks into the ground. The predicted gap
+    admits the points that reach the ground within the step. A candidate with
+    ``g > 0`` cannot act early: its row carries the speculative bias ``g / h``
+    (:func:`delassus`), and the solver gives it no impulse if it moves away.
     """
     gap, jac, v_free, cand = d.gap, d.jacobian, d.v_free, d.candidates
     h = model.dt_s
@@ -210,7 +218,7 @@ def find_candidates(model: SimModel, d: SimData) -> int:
         vn = 0.0
         for j in range(v_free.shape[0]):
             vn += jac[2 * i, j] * v_free[j]
-        if gap[i] + h * vn <= margin:
+        if gap[i] <= margin or gap[i] + h * vn <= margin:
             cand[kc] = i
             kc += 1
     return kc
