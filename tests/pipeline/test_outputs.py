@@ -64,3 +64,25 @@ def test_atomic_write_follows_the_umask_and_leaves_nothing_on_failure(tmp_path):
     with pytest.raises(RuntimeError):
         _atomic_write(tmp_path / "y.json", boom, False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.npz"]
+
+
+def test_figures_drawn_in_parallel_are_the_serial_ones(tmp_path, monkeypatch):
+    """write_runs draws every figure in forked workers: the same bytes as drawn one by one."""
+    import filecmp
+    import os
+
+    from twistwalk.model import load_biped
+    from twistwalk.pipeline import featured_options, run_scenario
+    from twistwalk.pipeline import outputs as O
+
+    biped = load_biped()
+    opts = featured_options(steps=1, dt_s=1e-3, push=False)
+    results = {"a": run_scenario(biped, None, opts),
+               "b": run_scenario(biped, None, featured_options(steps=1, dt_s=2e-3))}  # fmt: skip
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    par = O.write_runs(results, tmp_path / "par", {"command": "test"})
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    ser = O.write_runs(results, tmp_path / "ser", {"command": "test"})
+    pngs = [k for k in par if k.endswith(".png")]
+    assert len(pngs) == 14 and sorted(pngs) == sorted(k for k in ser if k.endswith(".png"))
+    assert all(filecmp.cmp(par[k], ser[k], shallow=False) for k in pngs)

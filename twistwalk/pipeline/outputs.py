@@ -238,11 +238,12 @@ def _write_json(path: Path, obj: Any) -> None:
     _atomic_write(path, lambda fh: fh.write(text + "\n"), False)
 
 
-def _write_figures(result: ScenarioResult, out: Path) -> dict[str, Path]:
+def _figure_jobs(result: ScenarioResult, out: Path) -> list[tuple[str, Any, Path, dict]]:
+    """Return the figures of a run: ``(name, record, path, keyword arguments)`` each."""
     from twistwalk.viz.plots import FIGURES
 
-    paths: dict[str, Path] = {}
-    for name, fn in FIGURES.items():
+    jobs = []
+    for name in FIGURES:
         kwargs: dict[str, Any] = {}
         if name in ("stick_diagram.png", "phase_portraits.png"):
             kwargs = {"fall_time_s": result.summary["fall_time_s"]}
@@ -256,26 +257,72 @@ def _write_figures(result: ScenarioResult, out: Path) -> dict[str, Path]:
                 else None,
             }
         # the figures show the run up to the sample that detected a fall (the metrics' part)
-        paths[name] = _atomic_figure(
-            out / name, lambda p, fn=fn, kw=kwargs: fn(result.run, p, **kw)
-        )
-    return paths
+        jobs.append((name, result.run, out / name, kwargs))
+    return jobs
+
+
+#: The figure jobs of the running :func:`_draw_figures` (read by forked workers by index).
+_JOBS: list[tuple[str, Any, Path, dict]] = []
+
+
+def _draw_job(i: int) -> Path:
+    from twistwalk.viz.plots import FIGURES
+
+    name, run, path, kwargs = _JOBS[i]
+    return _atomic_figure(path, lambda p: FIGURES[name](run, p, **kwargs))
+
+
+def _draw_figures(jobs: list[tuple[str, Any, Path, dict]]) -> list[Path]:
+    """Draw the figure jobs, in forked worker processes when there are cores to share.
+
+    Each figure is drawn by the same code in a process of its own (Linux ``fork``:
+    the records are not copied), so the pictures are the ones drawn serially;
+    without ``fork`` (or with one core, or one figure) they are drawn here.
+    """
+    import multiprocessing as mp
+    import os
+
+    workers = min(len(jobs), os.cpu_count() or 1)
+    if workers < 2 or "fork" not in mp.get_all_start_methods():
+        return [_atomic_figure(p, lambda q, n=n, r=r, k=k: _plot(n)(r, q, **k))
+                for n, r, p, k in jobs]  # fmt: skip
+    global _JOBS
+    _JOBS = jobs
+    try:
+        with mp.get_context("fork").Pool(workers) as pool:
+            return pool.map(_draw_job, range(len(jobs)), chunksize=1)
+    finally:
+        _JOBS = []
+
+
+def _plot(name: str) -> Callable[..., Any]:
+    from twistwalk.viz.plots import FIGURES
+
+    return FIGURES[name]
+
+
+def _write_figures(result: ScenarioResult, out: Path) -> dict[str, Path]:
+    jobs = _figure_jobs(result, out)
+    return dict(zip([j[0] for j in jobs], _draw_figures(jobs), strict=True))
 
 
 def write_outputs(
     result: ScenarioResult,
     out_dir: str | Path,
-    figures: bool = True,
+    figures: bool | dict[str, Path] = True,
     comparison: dict[str, Any] | None = None,
 ) -> dict[str, Path]:
     """Write ``summary.json``, ``run.npz`` and the figures into ``out_dir``; return the paths.
+
+    ``figures``: True draws them, False none; a dict names figures already drawn
+    (by :func:`write_runs`, which draws every run's at once).
 
     ``run.npz`` holds the whole recording, with ``post_fall`` marking the
     samples simulated after a detected fall (excluded from every metric).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = _write_figures(result, out) if figures else {}
+    paths = _write_figures(result, out) if figures is True else dict(figures or {})
     summary = dict(result.summary)
     if comparison is not None:
         summary["comparison"] = comparison
@@ -305,8 +352,17 @@ def write_runs(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {}
+    drawn: dict[str, dict[str, Path]] = {name: {} for name in results}
+    if figures:  # every run's figures at once, in parallel
+        jobs = [(name, job) for name, res in results.items()
+                for job in _figure_jobs(res, out / name)]  # fmt: skip
+        for name in results:
+            (out / name).mkdir(parents=True, exist_ok=True)
+        done = _draw_figures([job for _, job in jobs])
+        for (name, job), path in zip(jobs, done, strict=True):
+            drawn[name][job[0]] = path
     for name, res in results.items():
-        for rel, p in write_outputs(res, out / name, figures=figures).items():
+        for rel, p in write_outputs(res, out / name, figures=drawn[name]).items():
             paths[f"{name}/{rel}"] = p
     summary = dict(top)
     summary["runs"] = {
