@@ -213,3 +213,23 @@ def test_bad_torques_name_the_step(biped, start):
 
     with pytest.raises(SimulationError, match=r"at step 0 .*expected 6 joint torques"):
         MujocoSimulator(biped, 1e-3).run(*start, 0.01, lambda t, q, v, c: np.zeros(3))
+
+
+def test_mujocos_silent_reset_is_an_error(biped, start):
+    """MuJoCo resets the data on a huge acceleration (a warning only): the engine says so."""
+    from twistwalk.errors import SimulationError
+
+    def wild(t_s, q9, v9, contact):
+        return np.full(6, 1e9 if t_s > 0.0045 else 0.0)
+
+    with pytest.raises(SimulationError, match=r"at step 6 .*reset the state"):
+        MujocoSimulator(biped, 1e-3, fall_detector=None).run(*start, 0.05, wild)
+
+
+def test_torques_mujoco_would_zero_are_an_error(biped, start):
+    from twistwalk.errors import SimulationError
+
+    with pytest.raises(SimulationError, match=r"at step 0 .*would zero every control"):
+        MujocoSimulator(biped, 1e-3).run(*start, 0.01, lambda t, q, v, c: np.full(6, 1e11))
+    with pytest.raises(SimulationError, match=r"at step 0 .*not finite"):
+        MujocoSimulator(biped, 1e-3).run(*start, 0.01, lambda t, q, v, c: np.full(6, np.nan))

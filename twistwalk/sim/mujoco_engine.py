@@ -76,6 +76,10 @@ __all__ = [
 MUJOCO_SOLVERS = ("Newton", "CG", "PGS")
 MUJOCO_CONES = ("pyramidal", "elliptic")
 MUJOCO_INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
+#: MuJoCo's mjMAXVAL: a control or an acceleration beyond it is zeroed or resets the data.
+MUJOCO_MAX_VALUE = 1e10
+#: The feet's pitch, the compiled definition's Python function (no dispatch for two scalars).
+_PITCH = foot_pitch_from_corners.py_func
 NONE, SEPARATE, STICK = int(ContactMode.NONE), int(ContactMode.SEPARATE), int(ContactMode.STICK)
 SLIDE_POS, SLIDE_NEG = int(ContactMode.SLIDE_POS), int(ContactMode.SLIDE_NEG)
 #: A loaded corner moving faster than this along the ground counts as sliding (m/s).
@@ -398,8 +402,6 @@ class _MujocoRun:
         self.pitch = np.zeros(2)
         self.touch = np.zeros(2, dtype=np.int64)
         self.site_obj = self.mj.mjtObj.mjOBJ_SITE
-        self.bad_qacc = int(self.mj.mjtWarning.mjWARN_BADQACC)
-        self.bad_count = 0
 
     # ------------------------------------------------------------------ the loop
     def loop(self, on_step) -> SimResult:
@@ -421,7 +423,7 @@ class _MujocoRun:
             self._push(k)
             mj.mj_step2(model, d)
             self._contacts(k)
-            if d.warning[self.bad_qacc].number != self.bad_count:  # MuJoCo reset the state
+            if d.time < t + 0.5 * self.h:  # a bad acceleration: MuJoCo reset the data (time 0)
                 if self.fell:
                     n_done = k
                     break
@@ -455,9 +457,10 @@ class _MujocoRun:
         """Foot pitch and the slip of a flat foot (as the own engine's ``_update_feet``)."""
         pos, anchor = self.contact._position.tolist(), self.anchor
         active = self.contact._active.tolist()
+        pitch = _PITCH
         for s, (hi, ti) in enumerate(self.sim._foot_corners):
             (hx, hz), (tx, tz) = pos[hi], pos[ti]
-            self.pitch[s] = foot_pitch_from_corners(hx, hz, tx, tz)
+            self.pitch[s] = pitch(hx, hz, tx, tz)
             ah, at = active[hi], active[ti]
             self.touch[s] = 1 if (ah or at) else 0
             if ah and at:
@@ -492,8 +495,11 @@ class _MujocoRun:
         tau = self.controller(t, self.q9[k].copy(), self.v9[k].copy(), self.contact)
         if type(tau) is not np.ndarray or tau.dtype != np.float64 or tau.shape != (NJ,):
             tau = _checked_torques(tau, k, t)
-        if not math.isfinite(tau.sum()):
-            raise SimulationError(f"at step {k} (t = {t:.6g} s): non-finite torques {tau}", k, t)
+        if not float(np.abs(tau).max()) < MUJOCO_MAX_VALUE:  # NaN fails too
+            raise SimulationError(
+                f"at step {k} (t = {t:.6g} s): torques {tau} are not finite or beyond MuJoCo's "
+                f"{MUJOCO_MAX_VALUE:g} (MuJoCo would zero every control silently)", k, t,
+            )  # fmt: skip
         return tau
 
     def _push(self, k: int) -> None:
