@@ -2,38 +2,44 @@
 
 meshcat is optional (``pip install "twistwalk[viz]"``): importing this package
 does not import it; the functions that need it raise
-:class:`~twistwalk.viz.meshcat_view.ViewerDependencyError` with the install hint.
+:class:`~twistwalk.viz.server.ViewerDependencyError` with the install hint.
+
+Modules: :mod:`~twistwalk.viz.motion` (the walk shown: runs, references,
+resampling, footprints), :mod:`~twistwalk.viz.scene` (the meshcat geometry and
+animation), :mod:`~twistwalk.viz.server` (the local meshcat server),
+:mod:`~twistwalk.viz.view` (:class:`MeshcatView`), :mod:`~twistwalk.viz.html_export`,
+:mod:`~twistwalk.viz.overlay`, :mod:`~twistwalk.viz.runs`, :mod:`~twistwalk.viz.plots`;
+:mod:`~twistwalk.viz.meshcat_view` re-exports the names of the former single module.
 """
 
 from twistwalk.viz.html_export import HtmlExport, export_html
-from twistwalk.viz.meshcat_view import (
+from twistwalk.viz.motion import (
     DEFAULT_FPS,
-    DEFAULT_HOST,
-    INSTALL_HINT,
-    LANE_SPACING_M,
-    ROBOT_NODE,
     Footprint,
     Frames,
-    MeshcatServer,
-    MeshcatView,
-    SceneInfo,
-    ViewerDependencyError,
-    ViewerServerError,
     WalkMotion,
-    build_scene,
     contacts_from_heights,
     corner_positions,
     find_footprints,
-    import_meshcat,
     load_reference_walk,
     load_run,
     read_run_arrays,
     reference_walk,
     resample,
-    start_meshcat_server,
 )
 from twistwalk.viz.overlay import OVERLAY_JS, RunTexts, fall_banner, inject_overlay, run_texts
 from twistwalk.viz.runs import ShownRun, find_runs, load_shown_run, select_runs
+from twistwalk.viz.scene import LANE_SPACING_M, ROBOT_NODE, SceneInfo, build_scene
+from twistwalk.viz.server import (
+    DEFAULT_HOST,
+    INSTALL_HINT,
+    MeshcatServer,
+    ViewerDependencyError,
+    ViewerServerError,
+    import_meshcat,
+    start_meshcat_server,
+)
+from twistwalk.viz.view import MeshcatView
 
 __all__ = [
     "DEFAULT_FPS",

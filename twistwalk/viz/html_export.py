@@ -15,7 +15,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from twistwalk.errors import ParameterError
-from twistwalk.viz.meshcat_view import DEFAULT_FPS, MeshcatView, SceneInfo, WalkMotion
+from twistwalk.viz.motion import DEFAULT_FPS, WalkMotion
+from twistwalk.viz.scene import SceneInfo
+from twistwalk.viz.view import MeshcatView
 
 if TYPE_CHECKING:  # pragma: no cover
     from twistwalk.model.biped import Biped
@@ -60,7 +62,7 @@ def export_html(
     ----------
     motion : WalkMotion, ShownRun or sequence of ShownRun
         The walk, or the runs to show side by side (see
-        :func:`~twistwalk.viz.meshcat_view.build_scene`).
+        :func:`~twistwalk.viz.scene.build_scene`).
     out_path : path-like
         The HTML file to write; its directory must exist.
     biped : Biped, optional

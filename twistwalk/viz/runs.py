@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from twistwalk.errors import ReferenceFileError
-from twistwalk.viz.meshcat_view import WalkMotion, load_run, read_run_arrays
+from twistwalk.viz.motion import WalkMotion, load_run, read_run_arrays
 
 if TYPE_CHECKING:  # pragma: no cover
     from twistwalk.model.biped import Biped
@@ -166,7 +166,7 @@ def _fall_fields(summary: dict, path: Path) -> tuple[bool | None, float | None, 
 def load_shown_run(
     run_dir: str | os.PathLike[str], name: str | None = None, biped: Biped | None = None
 ) -> ShownRun:
-    """Read the run in ``run_dir`` (:func:`~twistwalk.viz.meshcat_view.load_run`) and its fall.
+    """Read the run in ``run_dir`` (:func:`~twistwalk.viz.motion.load_run`) and its fall.
 
     ``step_index`` comes from ``run.npz``; ``fell``, ``fall_time_s`` and
     ``fall_reason`` from ``summary.json`` next to it (unknown if absent).
