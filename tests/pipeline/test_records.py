@@ -62,7 +62,7 @@ def test_record_shape_errors():
         RunRecord.from_npz({k: v for k, v in _record().items() if k != "skeleton_m"})
     with pytest.raises(KeyError):
         _record()["nope"]
-    assert len(_record()) == len(list(_record())) == 38
+    assert len(_record()) == len(list(_record())) == 41  # with the parasitic loop's 3
 
 
 def _step(**changes):

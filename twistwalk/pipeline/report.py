@@ -122,7 +122,7 @@ def _controller_entry(options: ScenarioOptions) -> dict[str, Any]:
 
 def _engine_entry(options: ScenarioOptions, sim: SimResult) -> dict[str, Any]:
     """Which engine made the run, with its contact settings (MuJoCo: its metadata)."""
-    meta = sim.metadata or {}
+    meta = getattr(sim, "metadata", None) or {}
     if meta.get("engine") == "mujoco":
         keys = ("mujoco_version", "timeconst_s", "dampratio", "friction_coefficient",
                 "sphere_radius_m", "solver", "cone", "integrator",
