@@ -1233,7 +1233,9 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     else:
         print(f"campaign {spec.name} ({spec.spec_hash}): {summary.stored} of {summary.total} runs "
               f"stored ({summary.new_rows} new, {summary.skipped} resumed, {summary.errors} "
-              f"error rows), {summary.workers} workers, {summary.wall_time_s:.1f} s; wrote "
+              f"error rows), {summary.workers} workers, {summary.wall_time_s:.1f} s"
+              + ("" if summary.runs_per_s is None else f" ({summary.runs_per_s:.2f} runs/s)")
+              + "; wrote "
               f"{', '.join(sorted(paths))} to {out}")
     if summary.unfinished:
         rid, why = summary.unfinished[0]

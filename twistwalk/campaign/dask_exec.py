@@ -79,11 +79,19 @@ class CampaignSummary:
         """Whether every run of the spec is stored."""
         return self.stored == self.total
 
+    @property
+    def runs_per_s(self) -> float | None:
+        """Runs committed by this invocation per wall second (None if it ran none)."""
+        if self.new_rows == 0 or self.wall_time_s <= 0:
+            return None
+        return self.new_rows / self.wall_time_s
+
     def to_dict(self) -> dict[str, Any]:
         """Return the summary as a JSON-ready dict."""
         d = asdict(self)
         d["unfinished"] = [list(u) for u in self.unfinished]
         d["complete"] = self.complete
+        d["runs_per_s"] = self.runs_per_s
         return d
 
 

@@ -117,6 +117,31 @@ def _tuning_cached(options: Any) -> dict[str, Any]:
     return tune_for_scenario(biped, reference, options)
 
 
+#: The ScenarioOptions fields that authority_report reads (with the tuning's gains and N).
+_AUTHORITY_FIELDS = ("zmp_margin_m", "push_force_N", "r0")
+_AUTHORITY: dict[Any, dict[str, Any]] = {}
+
+
+def _authority(options: Any, tuning: dict[str, Any]) -> dict[str, Any]:
+    """Return the run's :func:`~twistwalk.pipeline.scenario.authority_report` (once per key).
+
+    It depends on the nominal robot and reference (the worker's), the contact limits
+    (ZMP margin, push bound), r0 and the tuning's mu1, mu2, N; a copy is returned.
+    """
+    import copy
+
+    from twistwalk.pipeline.scenario import authority_report
+
+    key = (tuple(getattr(options, k) for k in _AUTHORITY_FIELDS), tuning["mu1"], tuning["mu2"],
+           tuning["N"])  # fmt: skip
+    if key not in _AUTHORITY:
+        if len(_AUTHORITY) >= 256:
+            _AUTHORITY.clear()
+        biped, reference = worker_state()
+        _AUTHORITY[key] = authority_report(biped, reference, options, tuning)
+    return copy.deepcopy(_AUTHORITY[key])
+
+
 def nominal_tuning(options: Any, design_push_force_N: tuple[float, float]) -> dict[str, Any]:
     """Return the paper's tuning (rules' gains, eps = 0.1) for the design push (cached)."""
     base = replace(options, push_force_N=tuple(design_push_force_N), gains=None,
@@ -219,7 +244,8 @@ def run_task(run: RunSpec) -> dict[str, Any]:
         biped, reference = worker_state()
         options, tuning = run_options(run, reference.step_time_s)
         scaled = sim_biped(*model_scales(run))
-        result = run_scenario(biped, reference, options, tuning=tuning, sim_biped=scaled)
+        result = run_scenario(biped, reference, options, tuning=tuning, sim_biped=scaled,
+                              authority=_authority(options, tuning))  # fmt: skip
         row.update(status="ok", error=None, metrics=metrics_from_result(result))
     except Exception as exc:  # the error is the result of this run
         msg = " ".join(f"{type(exc).__name__}: {exc}".split())

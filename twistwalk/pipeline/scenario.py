@@ -701,7 +701,7 @@ def build_controller(
 
         biped = load_biped()
     reference = reference or load_default_reference()
-    tuning, _ = _scenario_tuning(biped, reference, options, None, False)
+    tuning, _ = _scenario_tuning(biped, reference, options, None, False, None)
     return _controller(biped, reference, options, tuning)
 
 
@@ -711,12 +711,17 @@ def _scenario_tuning(
     options: ScenarioOptions,
     tuning: dict[str, Any] | None,
     feasible_settling: bool,
+    authority: dict[str, Any] | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
-    """Return the scenario's tuning (given, or tuned), with the authority gains when asked."""
+    """Return the scenario's tuning (given, or tuned), with the authority gains when asked.
+
+    ``authority``: a precomputed :func:`authority_report` (returned as the second item).
+    """
     tuning = tuning or tune_for_scenario(biped, reference, options)
-    auth = None
+    auth = authority
     if options.authority_gains:
-        auth = authority_report(biped, reference, options, tuning, feasible=feasible_settling)
+        if auth is None:
+            auth = authority_report(biped, reference, options, tuning, feasible=feasible_settling)
         tuning = with_authority_gains(tuning, auth["authority"]["per_joint_rad_s2"])
     return tuning, auth
 
@@ -809,6 +814,7 @@ def run_scenario(
     feasible_settling: bool = False,
     *,
     sim_biped: Biped | None = None,
+    authority: dict[str, Any] | None = None,
 ) -> ScenarioResult:
     """Tune and simulate the walking scenario and analyse the run.
 
@@ -831,10 +837,14 @@ def run_scenario(
         controller, the tuning, the projection and the report keep ``biped``, the
         nominal model). It must have the same kinematics (e.g.
         :func:`twistwalk.model.urdf.scaled_urdf_text`).
+    authority : dict or None
+        Reuse an :func:`authority_report` of the same biped, reference, contact limits
+        and tuning (a campaign computes it once per worker); None: computed here.
     """
     options = options or ScenarioOptions()
     reference = reference or load_default_reference()
-    tuning, auth = _scenario_tuning(biped, reference, options, tuning, feasible_settling)
+    tuning, auth = _scenario_tuning(biped, reference, options, tuning, feasible_settling,
+                                    authority)  # fmt: skip
     ctl = _controller(biped, reference, options, tuning)
     # the loop only with parasitic dynamics (without, it is the identity: 10 us a call saved)
     loop = ParasiticLoop(ctl, options.parasitic, options.dt_s) if options.parasitic.active else None
