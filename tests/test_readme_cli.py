@@ -1,8 +1,8 @@
-"""The README's command-line reference is the parser's help (issue 8).
+"""The documented command-line reference is the parser's help (issue 8).
 
-The block between the cli-reference markers of README.md must equal
+The block between the cli-reference markers of docs/cli.md must equal
 :func:`twistwalk.cli_reference.cli_reference_markdown`; regenerate it with
-``python -m twistwalk.cli_reference --write README.md``.
+``python -m twistwalk.cli_reference --write docs/cli.md``.
 """
 
 import argparse
@@ -22,7 +22,7 @@ from twistwalk.cli_reference import (
     replace_readme_block,
 )
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[1] / "docs" / "cli.md"
 
 
 def test_readme_cli_reference_matches_the_parser():
@@ -31,12 +31,12 @@ def test_readme_cli_reference_matches_the_parser():
     if block != expected:
         diff = "\n".join(
             difflib.unified_diff(
-                block.splitlines(), expected.splitlines(), "README.md", "parser", lineterm=""
+                block.splitlines(), expected.splitlines(), "docs/cli.md", "parser", lineterm=""
             )
         )
         pytest.fail(
-            "README.md's command-line reference differs from the parser; run "
-            f"'python -m twistwalk.cli_reference --write README.md'\n{diff}"
+            "docs/cli.md's command-line reference differs from the parser; run "
+            f"'python -m twistwalk.cli_reference --write docs/cli.md'\n{diff}"
         )
 
 

@@ -1,4 +1,4 @@
-"""The command-line reference of the README, generated from the parser.
+"""The command-line reference of the docs (``docs/cli.md``), generated from the parser.
 
 :func:`cli_reference_markdown` renders the ``--help`` text of ``twistwalk`` and
 of every subcommand (from :func:`twistwalk.cli.build_parser`, so it cannot
@@ -8,11 +8,11 @@ whatever the terminal (argparse formats it for a ``COLUMNS=100`` terminal, and
 the usage lines are wrapped here, because argparse's wrapping of them differs
 between Python versions), and colour is off.
 
-The README holds the output between the markers :data:`START_MARKER` and
+``docs/cli.md`` holds the output between the markers :data:`START_MARKER` and
 :data:`END_MARKER`; ``tests/test_readme_cli.py`` fails when they differ.
 Regenerate the block with::
 
-    python -m twistwalk.cli_reference --write README.md
+    python -m twistwalk.cli_reference --write docs/cli.md
 
 (without ``--write`` the markdown is printed on stdout).
 """
@@ -29,7 +29,7 @@ from pathlib import Path
 #: Width (columns) at which the help text is wrapped.
 WIDTH = 100
 
-#: Markers around the generated block in the README.
+#: Markers around the generated block in docs/cli.md.
 START_MARKER = "<!-- cli-reference:start -->"
 END_MARKER = "<!-- cli-reference:end -->"
 
@@ -175,13 +175,13 @@ def replace_readme_block(text: str, markdown: str) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Print the reference, or write it into a README's marked block (``--write FILE``)."""
+    """Print the reference, or write it into a file's marked block (``--write FILE``)."""
     ap = argparse.ArgumentParser(
         prog="python -m twistwalk.cli_reference",
         description="Print the twistwalk command-line reference as markdown, or update the "
-        "block between the cli-reference markers of a README.",
+        "block between the cli-reference markers of a file (docs/cli.md).",
     )
-    ap.add_argument("--write", metavar="README", default=None, help="update this file in place")
+    ap.add_argument("--write", metavar="FILE", default=None, help="update this file in place")
     args = ap.parse_args(argv)
     markdown = cli_reference_markdown()
     if args.write is None:
