@@ -53,6 +53,9 @@ def test_constraints_hold_on_the_fine_resampling(gait, rabbit):
     assert gait.lift_off_speed_m_s > 0  # the old stance foot leaves the ground
     assert np.all(np.diff(gait.orbit_theta_rad) > 0)  # the phase is monotone
     assert gait.theta_plus_rad < 0 < gait.theta_minus_rad
+    assert gait.knee_min_rad > 0  # no hyper-extension
+    assert p.pitch_bounds_rad[0] - 1e-3 <= gait.pitch_min_rad <= gait.pitch_max_rad
+    assert gait.pitch_max_rad <= p.pitch_bounds_rad[1] + 1e-3
 
 
 def test_save_load_round_trip(gait, tmp_path):
@@ -85,3 +88,30 @@ def test_failure_names_the_constraint(rabbit):
         solve_hzd(HzdProblem(intervals=8, torque_limit_n_m=1.0, max_iter=3), rabbit)
     assert err.value.status
     assert err.value.violated
+
+
+def test_main_prints_the_numbers_and_saves(gait, tmp_path, monkeypatch, capsys):
+    import twistwalk.hzd.design as design
+
+    seen = {}
+
+    def fake_design(problem):
+        seen["problem"] = problem
+        return gait
+
+    monkeypatch.setattr(design, "design_gait", fake_design)
+    out = tmp_path / "ref.npz"
+    assert design.main(["--out", str(out), "--speed", "0.6", "--step-length", "0.45"]) == 0
+    text = capsys.readouterr().out
+    for key in (
+        "J (1/L",
+        "speed",
+        "step length",
+        "friction ratio required",
+        "normal force min",
+        "periodicity error",
+        "Poincare eigenvalue",
+    ):
+        assert key in text
+    assert seen["problem"].speed_m_s == 0.6 and seen["problem"].step_length_m == 0.45
+    assert HzdGait.load(out).cost_n2_m_s == gait.cost_n2_m_s

@@ -21,7 +21,12 @@ import numpy as np
 from twistwalk.errors import ParameterError, ReferenceFileError
 from twistwalk.hzd.gait import HzdProblem, solve_hzd
 from twistwalk.hzd.model import THETA_ROW, RabbitModel
-from twistwalk.hzd.verify import RestrictedDynamics, swing_foot_position, verify_gait
+from twistwalk.hzd.verify import (
+    RestrictedDynamics,
+    iterate_steps,
+    swing_foot_position,
+    verify_gait,
+)
 
 _ARRAYS = ("alpha_rad", "orbit_t_s", "orbit_theta_rad", "orbit_theta_dot_rad_s")
 
@@ -69,6 +74,10 @@ class HzdGait:
         The optimiser's value (RK4 sensitivity).
     max_output_error_rad : float
         ``max |y|`` along the verified step.
+    knee_min_rad : float
+        Smallest knee angle (either leg) over the sampled step (> 0: no hyper-extension).
+    pitch_min_rad, pitch_max_rad : float
+        Range of the torso pitch over the sampled step.
     orbit_t_s, orbit_theta_rad, orbit_theta_dot_rad_s : numpy.ndarray
         Samples of the verified step (for plots).
     """
@@ -94,6 +103,9 @@ class HzdGait:
     poincare_eigenvalue: float
     poincare_eigenvalue_design: float
     max_output_error_rad: float
+    knee_min_rad: float
+    pitch_min_rad: float
+    pitch_max_rad: float
     orbit_t_s: np.ndarray
     orbit_theta_rad: np.ndarray
     orbit_theta_dot_rad_s: np.ndarray
@@ -156,6 +168,8 @@ class HzdGait:
                 f"normal force min              {self.normal_force_min_n:.2f} N",
                 f"torque max                    {self.torque_max_n_m:.2f} N m",
                 f"swing clearance at mid-step   {self.clearance_mid_m:.4f} m",
+                f"knee min / torso pitch range  {self.knee_min_rad:.4f} rad / "
+                f"[{self.pitch_min_rad:.4f}, {self.pitch_max_rad:.4f}] rad",
                 f"periodicity error (fixed pt)  {self.periodicity_error:.3e}",
                 f"periodicity error (design)    {self.periodicity_error_design:.3e}",
                 f"Poincare eigenvalue           {self.poincare_eigenvalue:.6f} "
@@ -233,6 +247,9 @@ def design_gait(
         poincare_eigenvalue=ver.poincare_eigenvalue,
         poincare_eigenvalue_design=sol.poincare_eigenvalue,
         max_output_error_rad=rec.max_output_error_rad,
+        knee_min_rad=float(np.min(rec.x[:, [2, 4]])),
+        pitch_min_rad=float(np.min(rec.x[:, 0])),
+        pitch_max_rad=float(np.max(rec.x[:, 0])),
         orbit_t_s=rec.t_s,
         orbit_theta_rad=rec.x[:, :5] @ THETA_ROW,
         orbit_theta_dot_rad_s=rec.x[:, 5:] @ THETA_ROW,
@@ -261,7 +278,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.figure is not None:
         from twistwalk.hzd.plots import plot_phase_portrait
 
-        print(f"figure {plot_phase_portrait(gait, args.figure)}")
+        model = RabbitModel()
+        transients = []
+        for factor in (1.5, 0.85):  # perturbed post-impact speeds, 4 steps each
+            recs = iterate_steps(
+                model,
+                gait.alpha_rad,
+                gait.theta_plus_rad,
+                gait.theta_minus_rad,
+                factor * gait.w_plus_rad2_s2,
+            )
+            transients += [(r.x[:, :5] @ THETA_ROW, r.x[:, 5:] @ THETA_ROW) for r in recs]
+        print(f"figure {plot_phase_portrait(gait, args.figure, transients)}")
     return 0
 
 

@@ -321,6 +321,68 @@ def _step_constraints(nlp, problem, terms, w_nodes, mass):
     return y
 
 
+def _boundary_constraints(nlp, problem, terms, w, imp, delta, dth, y_end):
+    """Impact surface, landing and lift-off, impulse cone, periodicity, speed and stability."""
+    end, start = terms.at(1.0, w[-1]), terms.at(0.0, w[0])
+    L, mu = problem.step_length_m, problem.friction_ratio_max
+    nlp.add("impact surface: swing foot on the ground", end["p_sw"][1], 0, 0)
+    nlp.add("step length", end["p_sw"][0] - L, 0, 0)
+    nlp.add(
+        "landing: swing foot descends", end["dp_sw"][1], -ca.inf, -problem.foot_speed_margin_m_rad
+    )
+    nlp.add(
+        "lift-off: old stance foot rises",
+        start["dp_sw"][1],
+        problem.foot_speed_margin_m_rad,
+        ca.inf,
+    )
+    Fi = imp[2]
+    nlp.add("impact impulse: no rebound", Fi[1], 1e-3, ca.inf)
+    nlp.add(
+        "impact impulse: no slip", ca.vertcat(mu * Fi[1] - Fi[0], mu * Fi[1] + Fi[0]), 0, ca.inf
+    )
+    nlp.add("phase advances through impact", delta, 0.1, ca.inf)
+    nlp.add("periodic orbit", w[0] - delta**2 * w[-1], 0, 0)
+    nlp.add("speed", y_end[2] * problem.speed_m_s - L, 0, 0)
+    nlp.add(
+        "Poincaré eigenvalue",
+        delta**2 * y_end[1],
+        -problem.max_poincare_eigenvalue,
+        problem.max_poincare_eigenvalue,
+    )
+    nlp.add("phase range", dth, 0.1, ca.inf)
+
+
+def _run_ipopt(problem, model, nlp, x, cost, print_level):
+    """Solve from the symmetric initial guess; raise InfeasibleGaitError on failure."""
+    n = problem.intervals
+    a_guess, th0 = initial_alpha(problem, model.segment_m)
+    w0 = (problem.speed_m_s / (2 * model.segment_m)) ** 2
+    x0 = np.concatenate([a_guess[:, 2:].ravel(order="F"), [th0], np.full(n + 1, w0)])
+    lbx = np.full(x.shape[0], -np.inf)
+    lbx[-(n + 1) :] = problem.min_theta_dot_sq_rad2_s2
+    opts = {
+        "ipopt.print_level": print_level,
+        "print_time": False,
+        "ipopt.max_iter": problem.max_iter,
+        "ipopt.tol": 1e-10,
+        "ipopt.constr_viol_tol": 1e-10,
+    }
+    solver = ca.nlpsol("hzd", "ipopt", {"x": x, "f": cost, "g": ca.vertcat(*nlp.g)}, opts)
+    sol = solver(x0=x0, lbx=lbx, ubx=np.inf, lbg=nlp.lb, ubg=nlp.ub)
+    status = solver.stats()["return_status"]
+    if not solver.stats()["success"]:
+        g = np.asarray(sol["g"]).ravel()
+        viol = np.maximum(np.asarray(nlp.lb) - g, g - np.asarray(nlp.ub))
+        worst = nlp.names[int(np.argmax(viol))]
+        raise InfeasibleGaitError(
+            f"HZD gait: IPOPT {status}; worst constraint: {worst} (violation {viol.max():.3g})",
+            status=status,
+            violated=worst,
+        )
+    return sol, status
+
+
 def solve_hzd(
     problem: HzdProblem, model: RabbitModel | None = None, print_level: int = 0
 ) -> HzdSolution:
@@ -355,60 +417,11 @@ def solve_hzd(
     terms = _Terms(node, model.mass_kg, alpha, th_p, dth)
     nlp = _Nlp()
     y_end = _step_constraints(nlp, problem, terms, w, model.mass_kg)
-    end, start = terms.at(1.0, w[n]), terms.at(0.0, w[0])
-    L, mu = problem.step_length_m, problem.friction_ratio_max
-    nlp.add("impact surface: swing foot on the ground", end["p_sw"][1], 0, 0)
-    nlp.add("step length", end["p_sw"][0] - L, 0, 0)
-    nlp.add(
-        "landing: swing foot descends", end["dp_sw"][1], -ca.inf, -problem.foot_speed_margin_m_rad
-    )
-    nlp.add(
-        "lift-off: old stance foot rises",
-        start["dp_sw"][1],
-        problem.foot_speed_margin_m_rad,
-        ca.inf,
-    )
-    Fi = imp[2]
-    nlp.add("impact impulse: no rebound", Fi[1], 1e-3, ca.inf)
-    nlp.add(
-        "impact impulse: no slip", ca.vertcat(mu * Fi[1] - Fi[0], mu * Fi[1] + Fi[0]), 0, ca.inf
-    )
-    nlp.add("phase advances through impact", delta, 0.1, ca.inf)
-    nlp.add("periodic orbit", w[0] - delta**2 * w[n], 0, 0)
-    nlp.add("speed", y_end[2] * problem.speed_m_s - L, 0, 0)
-    nlp.add(
-        "Poincaré eigenvalue",
-        delta**2 * y_end[1],
-        -problem.max_poincare_eigenvalue,
-        problem.max_poincare_eigenvalue,
-    )
-    nlp.add("phase range", dth, 0.1, ca.inf)
+    _boundary_constraints(nlp, problem, terms, w, imp, delta, dth, y_end)
+    L = problem.step_length_m
     x = ca.vertcat(ca.vec(af), th_m, w)
     cost = y_end[3] / L
-    a_guess, th0 = initial_alpha(problem, model.segment_m)
-    w0 = (problem.speed_m_s / (2 * model.segment_m)) ** 2
-    x0 = np.concatenate([a_guess[:, 2:].ravel(order="F"), [th0], np.full(n + 1, w0)])
-    lbx = np.full(x.shape[0], -np.inf)
-    lbx[-(n + 1) :] = problem.min_theta_dot_sq_rad2_s2
-    opts = {
-        "ipopt.print_level": print_level,
-        "print_time": False,
-        "ipopt.max_iter": problem.max_iter,
-        "ipopt.tol": 1e-10,
-        "ipopt.constr_viol_tol": 1e-10,
-    }
-    solver = ca.nlpsol("hzd", "ipopt", {"x": x, "f": cost, "g": ca.vertcat(*nlp.g)}, opts)
-    sol = solver(x0=x0, lbx=lbx, ubx=np.inf, lbg=nlp.lb, ubg=nlp.ub)
-    status = solver.stats()["return_status"]
-    if not solver.stats()["success"]:
-        g = np.asarray(sol["g"]).ravel()
-        viol = np.maximum(np.asarray(nlp.lb) - g, g - np.asarray(nlp.ub))
-        worst = nlp.names[int(np.argmax(viol))]
-        raise InfeasibleGaitError(
-            f"HZD gait: IPOPT {status}; worst constraint: {worst} (violation {viol.max():.3g})",
-            status=status,
-            violated=worst,
-        )
+    sol, status = _run_ipopt(problem, model, nlp, x, cost, print_level)
     post = ca.Function("post", [x], [alpha, th_p, th_m, y_end, delta])
     a_v, thp, thm, ye, dl = (np.asarray(v) for v in post(sol["x"]))
     ye, thp, thm, dl = ye.ravel(), thp.item(), thm.item(), dl.item()

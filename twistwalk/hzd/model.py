@@ -71,7 +71,10 @@ INPUT_MATRIX = np.vstack([np.zeros((1, 4)), np.eye(4)])
 
 
 def default_rabbit_urdf() -> Path:
-    """Return the path of ``urdf/rabbit.urdf`` in the source tree.
+    """Return the path of RABBIT's URDF.
+
+    The source tree's ``urdf/rabbit.urdf`` is preferred; an installed wheel would need it
+    shipped as ``twistwalk/data/rabbit.urdf`` (not yet configured in ``pyproject.toml``).
 
     Returns
     -------
@@ -81,12 +84,17 @@ def default_rabbit_urdf() -> Path:
     Raises
     ------
     ModelError
-        If the file is not found (the wheel does not ship it yet).
+        If neither file exists.
     """
-    path = Path(__file__).resolve().parents[2] / "urdf" / "rabbit.urdf"
-    if not path.is_file():
-        raise ModelError(f"rabbit URDF not found at {path} (run from a source checkout)")
-    return path
+    here = Path(__file__).resolve()
+    candidates = (
+        here.parents[2] / "urdf" / "rabbit.urdf",
+        here.parents[1] / "data" / "rabbit.urdf",
+    )
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise ModelError(f"rabbit URDF not found at {' or '.join(map(str, candidates))}")
 
 
 @dataclass(frozen=True)

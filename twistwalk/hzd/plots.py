@@ -38,7 +38,7 @@ def plot_phase_portrait(gait: HzdGait, path: str | Path, transients=None) -> Pat
     th, thd = gait.orbit_theta_rad, gait.orbit_theta_dot_rad_s
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for k, (a, b) in enumerate(transients or []):
-        ax.plot(a, b, color="0.65", lw=0.9, label="other steps" if k == 0 else None)
+        ax.plot(a, b, color="0.6", lw=0.9, label="perturbed steps (converging)" if k == 0 else None)
     ax.plot(th, thd, color="C0", lw=2, label="periodic orbit (verified step)")
     th_plus_dot = np.sqrt(gait.w_plus_rad2_s2)
     ax.plot(
@@ -62,7 +62,7 @@ def plot_phase_portrait(gait: HzdGait, path: str | Path, transients=None) -> Pat
         f"RABBIT HZD zero dynamics: v = {gait.speed_m_s:.2f} m/s, "
         f"L = {gait.step_length_m:.2f} m, λ = {gait.poincare_eigenvalue:.3f}"
     )
-    ax.legend(loc="upper center", fontsize=8)
+    ax.legend(loc="lower right", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

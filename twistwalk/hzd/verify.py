@@ -286,3 +286,27 @@ def verify_gait(
 def _periodicity(x0, rec: StepRecord) -> float:
     nxt = np.concatenate([rec.impact.q_plus, rec.impact.v_plus])
     return float(np.max(np.abs(nxt - x0)))
+
+
+def iterate_steps(
+    model, alpha_rad, theta_plus_rad, theta_minus_rad, w_plus, steps: int = 4, samples: int = 100
+) -> list[StepRecord]:
+    """Walk ``steps`` steps of the restricted dynamics from ``dtheta+^2 = w_plus``.
+
+    Each step starts on the surface at ``theta_plus`` with the post-impact speed of the
+    previous one, so the list shows the restricted Poincaré map's convergence.
+
+    Returns
+    -------
+    list of StepRecord
+        The steps, in order.
+    """
+    if int(steps) != steps or steps < 1:
+        raise ParameterError(f"steps must be a positive integer, got {steps}")
+    rd = RestrictedDynamics(model, alpha_rad, theta_plus_rad, theta_minus_rad)
+    records, w = [], float(w_plus)
+    for _ in range(steps):
+        rec = rd.step(rd.post_impact_state(w), samples=samples)
+        records.append(rec)
+        w = float((THETA_ROW @ rec.impact.v_plus) ** 2)
+    return records
