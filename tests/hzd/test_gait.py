@@ -54,6 +54,7 @@ def test_constraints_hold_on_the_fine_resampling(gait, rabbit):
     assert np.all(np.diff(gait.orbit_theta_rad) > 0)  # the phase is monotone
     assert gait.theta_plus_rad < 0 < gait.theta_minus_rad
     assert gait.knee_min_rad > 0  # no hyper-extension
+    assert gait.joint_speed_max_rad_s <= float(rabbit.pin_model.velocityLimit[3])
     assert p.pitch_bounds_rad[0] - 1e-3 <= gait.pitch_min_rad <= gait.pitch_max_rad
     assert gait.pitch_max_rad <= p.pitch_bounds_rad[1] + 1e-3
 
@@ -115,3 +116,15 @@ def test_main_prints_the_numbers_and_saves(gait, tmp_path, monkeypatch, capsys):
         assert key in text
     assert seen["problem"].speed_m_s == 0.6 and seen["problem"].step_length_m == 0.45
     assert HzdGait.load(out).cost_n2_m_s == gait.cost_n2_m_s
+
+
+@pytest.mark.parametrize("column", [0, 1])
+def test_verification_detects_broken_hybrid_invariance(rabbit, gait, column):
+    from twistwalk.hzd.verify import verify_gait
+
+    alpha = gait.alpha_rad.copy()
+    alpha[:, column] += 0.01  # post-impact position (0) or velocity (1) no longer matches
+    ver = verify_gait(
+        rabbit, alpha, gait.theta_plus_rad, gait.theta_minus_rad, gait.w_plus_rad2_s2, samples=0
+    )
+    assert ver.periodicity_error > 1e-4

@@ -78,6 +78,8 @@ class HzdGait:
         Smallest knee angle (either leg) over the sampled step (> 0: no hyper-extension).
     pitch_min_rad, pitch_max_rad : float
         Range of the torso pitch over the sampled step.
+    joint_speed_max_rad_s : float
+        Largest absolute joint (hip, knee) speed over the sampled step and after impact.
     orbit_t_s, orbit_theta_rad, orbit_theta_dot_rad_s : numpy.ndarray
         Samples of the verified step (for plots).
     """
@@ -106,6 +108,7 @@ class HzdGait:
     knee_min_rad: float
     pitch_min_rad: float
     pitch_max_rad: float
+    joint_speed_max_rad_s: float
     orbit_t_s: np.ndarray
     orbit_theta_rad: np.ndarray
     orbit_theta_dot_rad_s: np.ndarray
@@ -167,6 +170,7 @@ class HzdGait:
                 f"(step {self.friction_ratio_step:.4f}, impact {self.friction_ratio_impact:.4f})",
                 f"normal force min              {self.normal_force_min_n:.2f} N",
                 f"torque max                    {self.torque_max_n_m:.2f} N m",
+                f"joint speed max               {self.joint_speed_max_rad_s:.3f} rad/s",
                 f"swing clearance at mid-step   {self.clearance_mid_m:.4f} m",
                 f"knee min / torso pitch range  {self.knee_min_rad:.4f} rad / "
                 f"[{self.pitch_min_rad:.4f}, {self.pitch_max_rad:.4f}] rad",
@@ -200,13 +204,19 @@ def design_gait(
     Raises
     ------
     ParameterError
-        If the torque limit exceeds the URDF's effort limits.
+        If the torque or joint-speed limit exceeds the URDF's limits.
     InfeasibleGaitError
         If IPOPT fails or the restricted dynamics do not complete a step.
     """
     problem = HzdProblem() if problem is None else problem
     model = RabbitModel() if model is None else model
     effort = float(np.min(model.pin_model.effortLimit))
+    speed = float(np.min(model.pin_model.velocityLimit))
+    if problem.joint_speed_limit_rad_s > speed:
+        raise ParameterError(
+            f"joint_speed_limit_rad_s {problem.joint_speed_limit_rad_s} exceeds the URDF "
+            f"velocity limit {speed}"
+        )
     if problem.torque_limit_n_m > effort:
         raise ParameterError(
             f"torque_limit_n_m {problem.torque_limit_n_m} exceeds the URDF effort limit {effort}"
@@ -250,6 +260,9 @@ def design_gait(
         knee_min_rad=float(np.min(rec.x[:, [2, 4]])),
         pitch_min_rad=float(np.min(rec.x[:, 0])),
         pitch_max_rad=float(np.max(rec.x[:, 0])),
+        joint_speed_max_rad_s=float(
+            max(np.max(np.abs(rec.x[:, 6:])), np.max(np.abs(imp.v_plus[1:])))
+        ),
         orbit_t_s=rec.t_s,
         orbit_theta_rad=rec.x[:, :5] @ THETA_ROW,
         orbit_theta_dot_rad_s=rec.x[:, 5:] @ THETA_ROW,

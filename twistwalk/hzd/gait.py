@@ -56,6 +56,9 @@ class HzdProblem:
         Swing-foot height envelope ``clearance_m sin^2(pi s)`` (its value at mid-step).
     torque_limit_n_m : float
         Bound on every joint torque.
+    joint_speed_limit_rad_s : float
+        Bound on every joint speed at the nodes. The default, 11.8, keeps a margin below the
+        URDF's 12 rad/s for the speed between nodes and the RK4 error of the fixed point.
     min_theta_dot_sq_rad2_s2 : float
         Lower bound on ``w = dtheta^2`` (the phase must keep advancing).
     max_poincare_eigenvalue : float
@@ -78,6 +81,7 @@ class HzdProblem:
     friction_ratio_max: float = 0.6
     clearance_m: float = 0.03
     torque_limit_n_m: float = 150.0
+    joint_speed_limit_rad_s: float = 11.8
     min_theta_dot_sq_rad2_s2: float = 0.05
     max_poincare_eigenvalue: float = 0.9
     pitch_bounds_rad: tuple[float, float] = (-0.1, 0.4)
@@ -91,6 +95,7 @@ class HzdProblem:
             "step_length_m",
             "friction_ratio_max",
             "torque_limit_n_m",
+            "joint_speed_limit_rad_s",
             "min_theta_dot_sq_rad2_s2",
             "max_poincare_eigenvalue",
         )
@@ -214,7 +219,17 @@ class _Terms:
         thdd = -(b * w + g) / a
         u = U1 * thdd + U2 * w + U0
         force = self.mass * (K1 * thdd + K2 * w) + ca.vertcat(0, self.mass * GRAVITY_M_S2)
-        return {"q": q, "a": a, "b": b, "g": g, "u": u, "F": force, "p_sw": psw, "dp_sw": dpsw}
+        return {
+            "q": q,
+            "sigma": sg,
+            "a": a,
+            "b": b,
+            "g": g,
+            "u": u,
+            "F": force,
+            "p_sw": psw,
+            "dp_sw": dpsw,
+        }
 
     def rhs(self, s, y):
         """d/dtheta of (w, sensitivity, time, torque-squared integral)."""
@@ -310,6 +325,8 @@ def _step_constraints(nlp, problem, terms, w_nodes, mass):
         mu = problem.friction_ratio_max
         nlp.add("friction", ca.vertcat(mu * fz - fx, mu * fz + fx), 0, ca.inf)
         nlp.add("torque", t["u"], -umax, umax)
+        vmax = problem.joint_speed_limit_rad_s
+        nlp.add("joint speed", t["sigma"][1:] ** 2 * w_nodes[k] - vmax**2, -ca.inf, 0)
         nlp.add("torso pitch", t["q"][0], *problem.pitch_bounds_rad)
         nlp.add("knees", t["q"][[2, 4]], *problem.knee_bounds_rad)
         if 0 < k < n:
