@@ -113,3 +113,9 @@ def test_bad_shapes_raise(rabbit):
 
 def test_foot_frames_exist(rabbit):
     assert all(rabbit.pin_model.existFrame(f) for f in FOOT_FRAMES)
+
+
+@pytest.mark.parametrize("q, v", STATES)
+def test_casadi_angular_momentum_matches_pinocchio(rabbit, q, v):
+    L = float(rabbit.floating(q, v)[7])
+    assert L == pytest.approx(rabbit.angular_momentum_pinocchio(q, v, (0.0, 0.0)), abs=1e-10)
