@@ -74,7 +74,7 @@ def default_rabbit_urdf() -> Path:
     """Return the path of RABBIT's URDF.
 
     The source tree's ``urdf/rabbit.urdf`` is preferred; an installed wheel would need it
-    shipped as ``twistwalk/data/rabbit.urdf`` (not yet configured in ``pyproject.toml``).
+    shipped as ``twistwalk/data/rabbit.urdf`` (``pyproject.toml`` force-includes it).
 
     Returns
     -------

@@ -37,6 +37,7 @@ Modules of the package (everything is re-exported here):
 * :mod:`.report`: the verdict sentences and the summary table;
 * :mod:`.search`: :class:`CertifiedGains`, :func:`certified_gains`.
 
+Geometry of the orbits
 -----------------------
 Accelerations. With the conditions above, :math:`\ddot e_1 = u + w` has the
 sign of :math:`-e_1` wherever :math:`e_1 \ne 0` (also on the axis
