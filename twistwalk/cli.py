@@ -578,6 +578,9 @@ def _add_simulate_engine(p: argparse.ArgumentParser) -> None:
                    help="MuJoCo contact damping ratio of solref (default 1)")
     g.add_argument("--mj-sphere-radius-m", dest="mj_radius", default="0.005", metavar="M",
                    help="radius of MuJoCo's contact sphere at each foot corner (m, default 0.005)")
+    g.add_argument("--mj-start-depth-m", dest="mj_depth", default="1e-4", metavar="M",
+                   help="the robot starts this much into MuJoCo's soft floor, so that the stance "
+                   "corners carry load from the first step (m, default 1e-4)")
     g.add_argument("--mj-solver", dest="mj_solver", choices=("Newton", "CG", "PGS"),
                    default="Newton", help="MuJoCo's constraint solver (default Newton)")
     g.add_argument("--mj-cone", dest="mj_cone", choices=("pyramidal", "elliptic"),
@@ -741,6 +744,7 @@ _SIMULATE_FLAGS = {
     "tol_q_rad": "--tol-q", "tol_v_rad_s": "--tol-v", "dcm_band_m": "--dcm-band-m",
     "dcm_rate_1_s": "--dcm-rate", "mj_timeconst_s": "--mj-timeconst-s",
     "mj_dampratio": "--mj-dampratio", "mj_sphere_radius_m": "--mj-sphere-radius-m",
+    "mj_start_depth_m": "--mj-start-depth-m",
     "delay_s": "--delay-s", "actuator_lag_s": "--actuator-lag-s",
     "rate_noise_rad_s": "--rate-noise-rad-s", "angle_noise_rad": "--angle-noise-rad",
     "quantisation_rad": "--quantisation-rad", "parasitic_seed": "--parasitic-seed",
@@ -784,6 +788,7 @@ def _simulate_options(args: argparse.Namespace) -> object:
         "tol_q_rad": args.tol_q, "tol_v_rad_s": args.tol_v, "dcm_band_m": args.dcm_band,
         "dcm_rate_1_s": args.dcm_rate, "mj_timeconst_s": args.mj_timeconst,
         "mj_dampratio": args.mj_dampratio, "mj_sphere_radius_m": args.mj_radius,
+        "mj_start_depth_m": args.mj_depth,
         "delay_s": args.delay, "actuator_lag_s": args.actuator_lag,
         "rate_noise_rad_s": args.rate_noise, "angle_noise_rad": args.angle_noise,
         "quantisation_rad": args.quantisation, "parasitic_seed": args.parasitic_seed,
@@ -827,6 +832,7 @@ def _simulate_options(args: argparse.Namespace) -> object:
             mj_timeconst_s=_number("--mj-timeconst-s", args.mj_timeconst),
             mj_dampratio=_number("--mj-dampratio", args.mj_dampratio),
             mj_sphere_radius_m=_number("--mj-sphere-radius-m", args.mj_radius),
+            mj_start_depth_m=_number("--mj-start-depth-m", args.mj_depth),
             mj_solver=args.mj_solver,
             mj_cone=args.mj_cone,
             mj_integrator=args.mj_integrator,

@@ -75,7 +75,8 @@ def test_free_fall_is_euler_exact(biped):
     h, n = 1e-3, 100
     q9 = np.zeros(9)
     q9[1] = 5.0
-    res = MujocoSimulator(biped, h, fall_detector=None).run(q9, np.zeros(9), n * h)
+    sim = MujocoSimulator(biped, h, MujocoOptions(start_depth_m=0.0), fall_detector=None)
+    res = sim.run(q9, np.zeros(9), n * h)
     k = np.arange(n + 1)
     np.testing.assert_allclose(res.q9[:, 1], 5.0 - G * h * h * k * (k + 1) / 2, atol=1e-12)
     assert not res.contact_active.any()
@@ -142,7 +143,9 @@ def test_the_same_result_as_the_own_engine(biped, start):
     h, T = 1e-3, 0.05
     q9 = _standing_q9(biped)
     ours = Simulator(biped, dt_s=h).run(q9, np.zeros(9), T, _pd(q9))
-    theirs = MujocoSimulator(biped, h).run(q9, np.zeros(9), T, _pd(q9))
+    theirs = MujocoSimulator(biped, h, MujocoOptions(start_depth_m=0.0)).run(
+        q9, np.zeros(9), T, _pd(q9)
+    )
     assert not (ours.fell or theirs.fell)
     for name in ("time_s", "q9", "v9", "torque_Nm", "contact_impulse_Ns", "contact_active",
                  "contact_mode", "corner_position_m", "corner_velocity_m_s", "foot_slip_m",
@@ -233,3 +236,17 @@ def test_torques_mujoco_would_zero_are_an_error(biped, start):
         MujocoSimulator(biped, 1e-3).run(*start, 0.01, lambda t, q, v, c: np.full(6, 1e11))
     with pytest.raises(SimulationError, match=r"at step 0 .*not finite"):
         MujocoSimulator(biped, 1e-3).run(*start, 0.01, lambda t, q, v, c: np.full(6, np.nan))
+
+
+def test_the_soft_contact_starts_loaded(biped):
+    """start_depth_m lowers the start, so that the standing corners carry load at once."""
+    q9 = _standing_q9(biped)
+    loaded = MujocoSimulator(biped, 2e-3).run(q9, np.zeros(9), 0.01, _pd(q9))
+    assert loaded.q9[0, 1] == pytest.approx(q9[1] - 1e-4, abs=1e-15)
+    assert loaded.contact_active[0].all()
+    flush = MujocoSimulator(biped, 2e-3, MujocoOptions(start_depth_m=0.0)).run(
+        q9, np.zeros(9), 0.01, _pd(q9)
+    )
+    assert not flush.contact_active[0].any()  # on the surface: no load in the first step
+    with pytest.raises(ParameterError, match="start_depth_m=-0.001 must be a number in"):
+        MujocoOptions(start_depth_m=-1e-3)

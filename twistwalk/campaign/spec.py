@@ -85,6 +85,7 @@ SCENARIO_AXES: dict[str, str] = {
     "mj_timeconst_s": "float",
     "mj_dampratio": "float",
     "mj_sphere_radius_m": "float",
+    "mj_start_depth_m": "float",
     "delay_s": "float",
     "actuator_lag_s": "float",
     "rate_noise_rad_s": "float",

@@ -125,7 +125,7 @@ def _engine_entry(options: ScenarioOptions, sim: SimResult) -> dict[str, Any]:
     meta = getattr(sim, "metadata", None) or {}
     if meta.get("engine") == "mujoco":
         keys = ("mujoco_version", "timeconst_s", "dampratio", "friction_coefficient",
-                "sphere_radius_m", "solver", "cone", "integrator",
+                "sphere_radius_m", "solver", "cone", "integrator", "start_depth_m",
                 "mjcf_check_max_error")  # fmt: skip
         return {"name": "mujoco", **{k: meta.get(k) for k in keys}}
     return {

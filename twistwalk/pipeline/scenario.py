@@ -153,11 +153,13 @@ class ScenarioOptions:
         The simulation engine (:data:`ENGINES`): the own time-stepping simulator
         (rigid contacts, PGS) or MuJoCo (soft contacts,
         :class:`~twistwalk.sim.mujoco_engine.MujocoSimulator`; needs ``mujoco``).
-    mj_timeconst_s, mj_dampratio, mj_sphere_radius_m, mj_solver, mj_cone, mj_integrator
+    mj_timeconst_s, mj_dampratio, mj_sphere_radius_m, mj_solver, mj_cone, mj_integrator, \
+    mj_start_depth_m
         MuJoCo's contact and solver settings
         (:class:`~twistwalk.sim.mujoco_engine.MujocoOptions`: ``solref`` time
         constant and damping ratio, the corner spheres' radius, the constraint
-        solver, the friction cone, the integrator); used with ``engine='mujoco'`` only.
+        solver, the friction cone, the integrator, how deep the robot starts in the soft
+        floor); used with ``engine='mujoco'`` only.
     delay_s, actuator_lag_s, rate_noise_rad_s, angle_noise_rad, quantisation_rad, parasitic_seed
         Parasitic dynamics between the engine and the controller, in either engine
         (:class:`~twistwalk.sim.parasitic.ParasiticLoop`): measurement delay (a
@@ -198,6 +200,7 @@ class ScenarioOptions:
     mj_solver: str = "Newton"
     mj_cone: str = "pyramidal"
     mj_integrator: str = "Euler"
+    mj_start_depth_m: float = 1e-4
     delay_s: float = 0.0
     actuator_lag_s: float = 0.0
     rate_noise_rad_s: float = 0.0
@@ -738,6 +741,7 @@ def mujoco_options(options: ScenarioOptions) -> Any:
         solver=options.mj_solver,
         cone=options.mj_cone,
         integrator=options.mj_integrator,
+        start_depth_m=options.mj_start_depth_m,
     )
 
 

@@ -124,6 +124,13 @@ class MujocoOptions:
         Solver iteration cap.
     tolerance : float
         Solver tolerance.
+    start_depth_m : float
+        The robot starts this much lower than the given state (m, default 1e-4): a soft
+        contact carries load only when it is penetrated, and a foot placed exactly on
+        the floor carries nothing in the first steps (at h = 2e-3 a perturbed start
+        tips the free foot within 46 ms; docs/transfer.md). 1e-4 m is about the static
+        penetration of the default contact (0.03-0.5 mm for time constants of
+        0.005-0.04 s). 0: the given state.
     """
 
     timeconst_s: float = 0.02
@@ -135,6 +142,7 @@ class MujocoOptions:
     integrator: str = "Euler"
     iterations: int = 100
     tolerance: float = 1e-8
+    start_depth_m: float = 1e-4
 
     def __post_init__(self) -> None:
         for name in ("timeconst_s", "dampratio", "friction_coefficient", "sphere_radius_m",
@@ -150,6 +158,12 @@ class MujocoOptions:
                 raise ParameterError(
                     f"MujocoOptions.{name}={getattr(self, name)!r} must be one of {list(allowed)}"
                 )
+        if not (isinstance(self.start_depth_m, (int, float)) and not isinstance(
+                self.start_depth_m, bool) and 0.0 <= self.start_depth_m < 0.01):
+            raise ParameterError(
+                f"MujocoOptions.start_depth_m={self.start_depth_m!r} must be a number in "
+                "[0, 0.01) m"
+            )  # fmt: skip
         it = self.iterations
         if isinstance(it, bool) or not isinstance(it, int) or it < 1:
             raise ParameterError(f"MujocoOptions.iterations={it!r} must be an integer >= 1")
@@ -362,6 +376,7 @@ class _MujocoRun:
         self.n = int(round(duration_s / self.h))
         self.data = self.mj.MjData(sim.model)
         self.data.qpos[:] = _initial(q9_0, "q9_0", t0_s)
+        self.data.qpos[1] -= sim.options.start_depth_m  # the stance corners carry load
         self.data.qvel[:] = _initial(v9_0, "v9_0", t0_s)
         self.controller = controller
         for f in forces:
