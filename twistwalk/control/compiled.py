@@ -267,7 +267,7 @@ def build_ctl_model(ctl: WalkingController, compiled_qp: bool = True) -> CtlMode
         intervals=ref.intervals,
         mu1=np.array(ctl.mu1, dtype=float),
         mu2=np.array(ctl.mu2, dtype=float),
-        h_s=ctl.control_period_s if ctl.control_period_s is not None else 1.0,
+        h_s=ctl.law_h_s if ctl.law_h_s is not None else 1.0,
         law=LAWS.index(ctl.law),
         project=proj is not None,
         compiled_qp=compiled_qp,

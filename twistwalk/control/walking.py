@@ -41,7 +41,15 @@ every call it
    * ``"implicit"``: the implicit (backward-Euler, semi-implicit in e1) twisting
      law of :func:`twistwalk.control.twisting.implicit_twisting_law`, with
      ``h_s`` = the control period (the simulator's time step, which must be
-     given as ``control_period_s``);
+     given as ``control_period_s``), or the law's time constant λ
+     (``law_time_constant_s``) when given: the same backward-Euler law solved
+     at step λ instead of h. Near the origin the implicit law at step h_s is a
+     deadbeat law (it removes the error in one step h_s, a linear gain of order
+     1/h_s² on e1 and 1/h_s on e2); at h_s = h its bandwidth grows without bound
+     as h shrinks, which chatters against a compliant (soft) contact whose own
+     time constant is 10-40 ms (docs/transfer.md). With λ > h the linear gain
+     near the origin is bounded by ~1/λ²; far from the origin the law is still
+     the explicit twisting law (2);
 4. optionally (``projector`` given: the contact-feasible projection) replaces
    the commanded acceleration ẋ2^d + u by its projection onto what the stance
    foot can carry at the measured state
@@ -297,6 +305,10 @@ class WalkingController:
     control_period_s : float or None
         The control period h (s): the simulator's time step. Needed by
         ``law="implicit"`` (its h_s).
+    law_time_constant_s : float or None
+        λ (s): the implicit law's step h_s (module docstring, step 3); only with
+        ``law="implicit"``. ``None`` (default): h_s = ``control_period_s``, the
+        deadbeat law of the control period (today's controller, bit for bit).
     projector : FeasibleProjector or None
         The contact-feasible projection (module docstring, step 4); ``None``
         (default): the command is not projected.
@@ -327,6 +339,7 @@ class WalkingController:
         *,
         law: str = "boundary-layer",
         control_period_s: float | None = None,
+        law_time_constant_s: float | None = None,
         projector: FeasibleProjector | None = None,
         rest_speed_m_s: float = 0.01,
         impact_window_s: float = 0.01,
@@ -344,7 +357,7 @@ class WalkingController:
         self.epsilon = eps
         lim = biped.torque_limit_Nm if torque_limit_Nm is None else torque_limit_Nm
         self.torque_limit_Nm = np.broadcast_to(np.asarray(lim, dtype=float), (6,)).copy()
-        self._set_law(law, control_period_s)
+        self._set_law(law, control_period_s, law_time_constant_s)
         if projector is not None and not isinstance(projector, FeasibleProjector):
             raise ParameterError(f"projector={projector!r} must be a FeasibleProjector or None")
         self.projector = projector
@@ -372,7 +385,9 @@ class WalkingController:
         self.impact_times_s: list[float] = []
         self.scuff_times_s: list[float] = []
 
-    def _set_law(self, law: str, control_period_s: float | None) -> None:
+    def _set_law(
+        self, law: str, control_period_s: float | None, law_time_constant_s: float | None
+    ) -> None:
         if law not in LAWS:
             raise ParameterError(f"law={law!r} must be one of {list(LAWS)}")
         if control_period_s is not None and not (
@@ -383,8 +398,30 @@ class WalkingController:
             raise ParameterError(
                 "law='implicit' needs control_period_s (the simulator's time step, s)"
             )
+        if law_time_constant_s is not None:
+            if law != "implicit":
+                raise ParameterError(
+                    f"law_time_constant_s={law_time_constant_s!r} is the implicit law's step: "
+                    f"it needs law='implicit' (law={law!r})"
+                )
+            if isinstance(law_time_constant_s, bool) or not (
+                np.isfinite(law_time_constant_s) and law_time_constant_s > 0
+            ):
+                raise ParameterError(
+                    f"law_time_constant_s={law_time_constant_s!r} must be a number > 0 (s)"
+                )
         self.law = law
         self.control_period_s = None if control_period_s is None else float(control_period_s)
+        self.law_time_constant_s = (
+            None if law_time_constant_s is None else float(law_time_constant_s)
+        )
+
+    @property
+    def law_h_s(self) -> float | None:
+        """The implicit law's step h_s (s): λ if given, else the control period."""
+        if self.law_time_constant_s is not None:
+            return self.law_time_constant_s
+        return self.control_period_s
 
     def _set_landing_rule(self, window: float, length_tol: float | None, pitch: float) -> None:
         if not (np.isfinite(window) and 0.0 < window <= 1.0):
@@ -500,7 +537,7 @@ class WalkingController:
             return boundary_layer_law(e1, e2, self.mu1, self.mu2, self.epsilon)
         if self.law == "sign":
             return twisting_law(e1, e2, self.mu1, self.mu2)
-        return implicit_twisting_law(e1, e2, self.mu1, self.mu2, self.control_period_s)
+        return implicit_twisting_law(e1, e2, self.mu1, self.mu2, self.law_h_s)
 
     def _balanced_projection(
         self, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, ...], u: np.ndarray

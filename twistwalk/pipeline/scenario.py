@@ -30,7 +30,12 @@ from twistwalk.control.feasible import (
     dcm_omega_1_s,
 )
 from twistwalk.control.tuning import tune_twisting
-from twistwalk.control.walking import LAWS, ControllerLog, WalkingController
+from twistwalk.control.walking import (
+    DEFAULT_LANDING_PITCH_MAX_RAD,
+    LAWS,
+    ControllerLog,
+    WalkingController,
+)
 from twistwalk.errors import ParameterError
 from twistwalk.featured import FEATURED
 from twistwalk.gaitopt.reference import Reference, load_default_reference
@@ -143,6 +148,13 @@ class ScenarioOptions:
         projection's rows are the contact and torque rows only).
     dcm_band_m, dcm_rate_1_s : float
         β (m) and k (1/s) of that barrier; unused without it.
+    law_time_constant_s : float or None
+        λ (s) of the implicit law (``WalkingController(law_time_constant_s=...)``):
+        the law is solved at step λ instead of h = ``dt_s``, which bounds its gain
+        near the origin (docs/transfer.md). ``None`` (default): at step h.
+    landing_pitch_max_rad : float
+        Largest |pitch| of a swing-foot touch that counts as the landing
+        (``WalkingController(landing_pitch_max_rad=...)``; default 0.15 rad).
     """
 
     steps: int = 8
@@ -170,6 +182,8 @@ class ScenarioOptions:
     dcm_barrier: bool = False
     dcm_band_m: float = DEFAULT_DCM_BAND_M
     dcm_rate_1_s: float = DEFAULT_DCM_RATE_1_S
+    law_time_constant_s: float | None = None
+    landing_pitch_max_rad: float = DEFAULT_LANDING_PITCH_MAX_RAD
 
     def __post_init__(self) -> None:
         if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
@@ -612,6 +626,8 @@ def _controller(
         biped, reference, tuning.get("mu1_per_joint", tuning["mu1"]),
         tuning.get("mu2_per_joint", tuning["mu2"]), options.boundary_layer,
         stance=reference.stance, law=options.law, control_period_s=options.dt_s,
+        law_time_constant_s=options.law_time_constant_s,
+        landing_pitch_max_rad=options.landing_pitch_max_rad,
         projector=FeasibleProjector(biped, contact_limits(options))
         if options.contact_feasible else None, dcm_barrier=dcm_barrier(biped, reference, options),
     )  # fmt: skip
