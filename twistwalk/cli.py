@@ -649,6 +649,15 @@ def _add_simulate_controller(p: argparse.ArgumentParser) -> None:
                    help="twisting law: boundary-layer (the paper's (10), eps = --boundary-layer), "
                    "sign (explicit (2)) or implicit (backward Euler, h = --dt) "
                    f"(default {_DEFAULTS['law']})")
+    p.add_argument("--law-time-constant-s", dest="law_time_constant", default=None, metavar="S",
+                   help="the implicit law's step lambda: the backward-Euler law solved at lambda "
+                   "instead of --dt, which bounds its gain near the origin (1/lambda^2) so that it "
+                   "does not chatter against a compliant foot; 'none': at --dt "
+                   f"(default {_DEFAULTS['law_time_constant_s']} with the implicit law)")
+    p.add_argument("--landing-pitch-max-rad", dest="landing_pitch", default=None, metavar="RAD",
+                   help="a swing-foot touch is the landing only when the foot is within RAD of "
+                   "flat (a toe-first touch is a scuff) "
+                   f"(default {_DEFAULTS['landing_pitch_max_rad']})")
     p.add_argument("--boundary-layer", dest="boundary_layer",
                    default=str(_DEFAULTS["boundary_layer"]), metavar="EPS",
                    help="boundary layer eps_i of every joint "
@@ -743,6 +752,8 @@ _SIMULATE_FLAGS = {
     "zmp_margin_m": "--zmp-margin-m", "initial_error_rad": "--initial-error",
     "tol_q_rad": "--tol-q", "tol_v_rad_s": "--tol-v", "dcm_band_m": "--dcm-band-m",
     "dcm_rate_1_s": "--dcm-rate", "mj_timeconst_s": "--mj-timeconst-s",
+    "law_time_constant_s": "--law-time-constant-s",
+    "landing_pitch_max_rad": "--landing-pitch-max-rad",
     "mj_dampratio": "--mj-dampratio", "mj_sphere_radius_m": "--mj-sphere-radius-m",
     "mj_start_depth_m": "--mj-start-depth-m",
     "delay_s": "--delay-s", "actuator_lag_s": "--actuator-lag-s",
@@ -767,6 +778,20 @@ def _flag_message(exc: Exception, flags: dict[str, str], texts: dict[str, str]) 
     return msg
 
 
+def _law_timing(args: argparse.Namespace) -> dict[str, object]:
+    """Return the implicit law's step and the landing pitch (featured defaults; 'none': h)."""
+    text = args.law_time_constant
+    if text is None:
+        lam = _DEFAULTS["law_time_constant_s"] if args.law == "implicit" else None
+    elif str(text).strip().lower() == "none":
+        lam = None
+    else:
+        lam = _number("--law-time-constant-s", text)
+    pitch = (_DEFAULTS["landing_pitch_max_rad"] if args.landing_pitch is None
+             else _number("--landing-pitch-max-rad", args.landing_pitch))  # fmt: skip
+    return {"law_time_constant_s": lam, "landing_pitch_max_rad": pitch}
+
+
 def _barrier_wanted(args: argparse.Namespace) -> bool:
     """Whether the runs that project get the balance barrier (the flag, else the featured)."""
     return bool(_DEFAULTS["dcm_barrier"] if args.dcm_barrier is None else args.dcm_barrier)
@@ -787,6 +812,7 @@ def _simulate_options(args: argparse.Namespace) -> object:
         "dt_s": args.dt, "zmp_margin_m": args.zmp_margin, "initial_error_rad": args.initial_error,
         "tol_q_rad": args.tol_q, "tol_v_rad_s": args.tol_v, "dcm_band_m": args.dcm_band,
         "dcm_rate_1_s": args.dcm_rate, "mj_timeconst_s": args.mj_timeconst,
+        "law_time_constant_s": args.law_time_constant, "landing_pitch_max_rad": args.landing_pitch,
         "mj_dampratio": args.mj_dampratio, "mj_sphere_radius_m": args.mj_radius,
         "mj_start_depth_m": args.mj_depth,
         "delay_s": args.delay, "actuator_lag_s": args.actuator_lag,
@@ -808,6 +834,7 @@ def _simulate_options(args: argparse.Namespace) -> object:
         dcm["dcm_band_m"] = _number("--dcm-band-m", args.dcm_band)
     if args.dcm_rate is not None:
         dcm["dcm_rate_1_s"] = _number("--dcm-rate", args.dcm_rate)
+    controller = _law_timing(args)
     try:
         return ScenarioOptions(
             steps=int(steps),
@@ -828,6 +855,7 @@ def _simulate_options(args: argparse.Namespace) -> object:
             initial_error_rad=_number("--initial-error", args.initial_error),
             tol_q_rad=_number("--tol-q", args.tol_q),
             tol_v_rad_s=_number("--tol-v", args.tol_v),
+            **controller,
             engine=args.engine,
             mj_timeconst_s=_number("--mj-timeconst-s", args.mj_timeconst),
             mj_dampratio=_number("--mj-dampratio", args.mj_dampratio),

@@ -5,7 +5,10 @@ walks the paper's pushed scenario at h = 5e-4, 1e-3 and 2e-3 s with little chatt
 stance ankle's gains adapted to its acceleration authority and h = 2e-4 s make every joint
 settle to |e1| <= 1e-3 rad and |e2| <= 1e-2 rad/s after every impact; the balance
 barrier (capture point kept within 2 cm of the reference's) makes it walk from an
-initial error (measured: docs/walking-laws.md). ``ScenarioOptions()`` keeps the
+initial error (measured: docs/walking-laws.md); the implicit law solved at a step
+λ = 20 ms instead of h (a bounded gain near the origin, no chattering against a
+compliant foot) and landings counted only within 0.05 rad of flat make the walk
+transfer to MuJoCo's soft contacts (measured: docs/transfer.md). ``ScenarioOptions()`` keeps the
 paper's controller (boundary layer 0.1, no projection, the rules' gains, h = 1e-3 s)
 as its default. This module imports nothing, so that the command line can read it
 without loading the toolkit.
@@ -22,4 +25,6 @@ FEATURED: dict[str, object] = {
     "authority_gains": True,
     "dt_s": 2e-4,
     "dcm_barrier": True,
+    "law_time_constant_s": 0.02,
+    "landing_pitch_max_rad": 0.05,
 }

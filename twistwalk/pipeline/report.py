@@ -117,6 +117,8 @@ def _controller_entry(options: ScenarioOptions) -> dict[str, Any]:
         "dcm_barrier": options.dcm_barrier,
         "dcm_band_m": options.dcm_band_m if options.dcm_barrier else None,
         "dcm_rate_1_s": options.dcm_rate_1_s if options.dcm_barrier else None,
+        "law_time_constant_s": options.law_time_constant_s,
+        "landing_pitch_max_rad": options.landing_pitch_max_rad,
     }
 
 

@@ -30,7 +30,12 @@ from twistwalk.control.feasible import (
     dcm_omega_1_s,
 )
 from twistwalk.control.tuning import tune_twisting
-from twistwalk.control.walking import LAWS, ControllerLog, WalkingController
+from twistwalk.control.walking import (
+    DEFAULT_LANDING_PITCH_MAX_RAD,
+    LAWS,
+    ControllerLog,
+    WalkingController,
+)
 from twistwalk.errors import ParameterError
 from twistwalk.featured import FEATURED
 from twistwalk.gaitopt.reference import Reference, load_default_reference
@@ -149,6 +154,13 @@ class ScenarioOptions:
         projection's rows are the contact and torque rows only).
     dcm_band_m, dcm_rate_1_s : float
         β (m) and k (1/s) of that barrier; unused without it.
+    law_time_constant_s : float or None
+        λ (s) of the implicit law (``WalkingController(law_time_constant_s=...)``):
+        the law is solved at step λ instead of h = ``dt_s``, which bounds its gain
+        near the origin (docs/transfer.md). ``None`` (default): at step h.
+    landing_pitch_max_rad : float
+        Largest |pitch| of a swing-foot touch that counts as the landing
+        (``WalkingController(landing_pitch_max_rad=...)``; default 0.15 rad).
     engine : {'twistwalk', 'mujoco'}
         The simulation engine (:data:`ENGINES`): the own time-stepping simulator
         (rigid contacts, PGS) or MuJoCo (soft contacts,
@@ -193,6 +205,8 @@ class ScenarioOptions:
     dcm_barrier: bool = False
     dcm_band_m: float = DEFAULT_DCM_BAND_M
     dcm_rate_1_s: float = DEFAULT_DCM_RATE_1_S
+    law_time_constant_s: float | None = None
+    landing_pitch_max_rad: float = DEFAULT_LANDING_PITCH_MAX_RAD
     engine: str = "twistwalk"
     mj_timeconst_s: float = 0.02
     mj_dampratio: float = 1.0
@@ -246,6 +260,19 @@ class ScenarioOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ParameterError(f"{name}={value!r} must be a finite number >= 0")
+        lam = self.law_time_constant_s
+        if lam is not None:
+            if isinstance(lam, bool) or not (isinstance(lam, (int, float)) and math.isfinite(lam)
+                                             and lam > 0):  # fmt: skip
+                raise ParameterError(f"law_time_constant_s={lam!r} must be a number > 0 (s)")
+            if self.law != "implicit":
+                raise ParameterError(
+                    f"law_time_constant_s={lam!r} is the implicit law's step: it needs "
+                    f"law='implicit' (law={self.law!r})"
+                )
+        pitch = self.landing_pitch_max_rad
+        if not (math.isfinite(pitch) and 0.0 < pitch <= 0.5):
+            raise ParameterError(f"landing_pitch_max_rad={pitch!r} must be in (0, 0.5] rad")
         if self.engine not in ENGINES:
             raise ParameterError(f"engine={self.engine!r} must be one of {list(ENGINES)}")
         if self.engine == "mujoco":
@@ -664,6 +691,8 @@ def _controller(
         biped, reference, tuning.get("mu1_per_joint", tuning["mu1"]),
         tuning.get("mu2_per_joint", tuning["mu2"]), options.boundary_layer,
         stance=reference.stance, law=options.law, control_period_s=options.dt_s,
+        law_time_constant_s=options.law_time_constant_s,
+        landing_pitch_max_rad=options.landing_pitch_max_rad,
         projector=FeasibleProjector(biped, contact_limits(options))
         if options.contact_feasible else None, dcm_barrier=dcm_barrier(biped, reference, options),
     )  # fmt: skip
