@@ -61,6 +61,12 @@ def warm() -> None:
         ScenarioOptions(steps=1, law="implicit", contact_feasible=True),
     ):
         run_scenario(biped, ref, opts)
+    try:  # the second engine's record kernel, when MuJoCo is installed
+        import mujoco  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        run_scenario(biped, ref, featured_options(steps=1, engine="mujoco"))
     W = np.array([[2.0, 0.5], [0.5, 1.0]])
     for method in ("pgs", "exact"):
         solve_contact(W, np.array([-1.0, 0.2]), 0.5, method)
