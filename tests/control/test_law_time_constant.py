@@ -175,10 +175,14 @@ def test_compiled_equals_python_with_lambda(biped, reference, h_s, pitch):
 def test_scenario_option_reaches_the_controller(biped, reference):
     from twistwalk.pipeline.scenario import _controller as scenario_controller
 
-    opts = featured_options(law_time_constant_s=0.02)
+    opts = featured_options(law_time_constant_s=0.03)
     tuning = tune_for_scenario(biped, reference, opts)
-    assert scenario_controller(biped, reference, opts, tuning).law_h_s == 0.02
-    assert scenario_controller(biped, reference, featured_options(), tuning).law_h_s == 2e-4
-    pitched = featured_options(landing_pitch_max_rad=0.05)
-    assert scenario_controller(biped, reference, pitched, tuning).landing_pitch_max_rad == 0.05
-    assert scenario_controller(biped, reference, opts, tuning).landing_pitch_max_rad == 0.15
+    assert scenario_controller(biped, reference, opts, tuning).law_h_s == 0.03
+    at_h = featured_options(law_time_constant_s=None)  # the law at the control period
+    assert scenario_controller(biped, reference, at_h, tuning).law_h_s == 2e-4
+    assert scenario_controller(biped, reference, featured_options(), tuning).law_h_s == 0.02
+    pitched = featured_options(landing_pitch_max_rad=0.1)
+    assert scenario_controller(biped, reference, pitched, tuning).landing_pitch_max_rad == 0.1
+    assert scenario_controller(biped, reference, opts, tuning).landing_pitch_max_rad == 0.05
+    plain = ScenarioOptions(law="implicit", contact_feasible=True)  # not featured: today's rule
+    assert scenario_controller(biped, reference, plain, tuning).landing_pitch_max_rad == 0.15
