@@ -32,7 +32,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from twistwalk.model import URDF_JOINTS, load_biped
+from twistwalk.model import load_biped
 from twistwalk.sim import DEFAULT_DT_S, Simulator
 
 # joint PD gains (URDF order); the ankles drive a 0.7 kg foot whose inertia about the ankle is
@@ -62,53 +62,12 @@ def computed_torque(t_s, q9, v9, M, bias):
 
 
 def mjcf_from_biped(biped, dt_s: float, friction: float) -> str:
-    """MJCF of the planar biped from its Pinocchio floating model (root: slide x, z, hinge y)."""
-    fm = biped.floating_model
+    """MJCF of the planar biped: the toolkit's (``twistwalk.sim.mjcf``), energies off."""
+    from twistwalk.sim.mjcf import mjcf_from_biped as toolkit_mjcf
+    from twistwalk.sim.mujoco_engine import MujocoOptions
 
-    def inertial(jid: int) -> str:
-        inertia = fm.inertias[jid]
-        c, J = inertia.lever, inertia.inertia
-        return (
-            f'<inertial pos="{c[0]:.17g} {c[1]:.17g} {c[2]:.17g}" mass="{inertia.mass:.17g}" '
-            f'fullinertia="{J[0, 0]:.17g} {J[1, 1]:.17g} {J[2, 2]:.17g} {J[0, 1]:.17g} '
-            f'{J[0, 2]:.17g} {J[1, 2]:.17g}"/>'
-        )
-
-    def leg(side: str) -> str:
-        out = ""
-        for joint, body in (("hip", "femur"), ("knee", "tibia"), ("ankle", "foot")):
-            jid = fm.getJointId(f"{side}_{joint}")
-            p = fm.jointPlacements[jid].translation
-            out += (
-                f'<body name="{side}_{body}" pos="{p[0]:.17g} {p[1]:.17g} {p[2]:.17g}">'
-                f'<joint name="{side}_{joint}" type="hinge" axis="0 1 0"/>{inertial(jid)}'
-            )
-        for corner in ("heel", "toe"):
-            c = fm.frames[biped.frame_ids[f"{side}_{corner}"]].placement.translation
-            out += (
-                f'<geom name="{side}_{corner}" type="sphere" size="{SPHERE_RADIUS_M}" '
-                f'pos="{c[0]:.17g} 0 {c[2] + SPHERE_RADIUS_M:.17g}" contype="1" conaffinity="0"/>'
-            )
-        return out + "</body>" * 3
-
-    motors = "".join(f'<motor joint="{j}" gear="1"/>' for j in URDF_JOINTS)
-    return f"""<mujoco model="biped7">
-  <compiler angle="radian" inertiafromgeom="false"/>
-  <option timestep="{dt_s}" gravity="0 0 -9.81" integrator="Euler"/>
-  <default><geom contype="0" conaffinity="0" friction="{friction} 0.005 0.0001"/></default>
-  <worldbody>
-    <geom name="floor" type="plane" size="0 0 1" contype="1" conaffinity="1"/>
-    <body name="torso" pos="0 0 0">
-      <joint name="root_x" type="slide" axis="1 0 0"/>
-      <joint name="root_z" type="slide" axis="0 0 1"/>
-      <joint name="root_pitch" type="hinge" axis="0 1 0"/>
-      {inertial(1)}
-      {leg("left")}
-      {leg("right")}
-    </body>
-  </worldbody>
-  <actuator>{motors}</actuator>
-</mujoco>"""
+    options = MujocoOptions(friction_coefficient=friction, sphere_radius_m=SPHERE_RADIUS_M)
+    return toolkit_mjcf(biped, dt_s, options, energy=False)
 
 
 def run_mujoco(mujoco, model, q0: np.ndarray, n_steps: int) -> tuple[float, np.ndarray]:

@@ -182,6 +182,8 @@ class HzdGait:
         )
 
 
+# design_gait is long for its docstring and the one constructor call that names every field
+# of HzdGait; its steps (solve, verify, resample) are each one call.
 def design_gait(
     problem: HzdProblem | None = None, model: RabbitModel | None = None, samples: int = 400
 ) -> HzdGait:

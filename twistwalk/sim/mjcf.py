@@ -70,7 +70,9 @@ def _leg(biped: Biped, side: str, radius_m: float) -> str:
     return out + "</body>" * len(_BODIES)
 
 
-def mjcf_from_biped(biped: Biped, dt_s: float, options: MujocoOptions) -> str:
+def mjcf_from_biped(
+    biped: Biped, dt_s: float, options: MujocoOptions, *, energy: bool = True
+) -> str:
     """Return the MJCF text of the planar biped for MuJoCo (see the module docstring).
 
     Parameters
@@ -81,6 +83,9 @@ def mjcf_from_biped(biped: Biped, dt_s: float, options: MujocoOptions) -> str:
         MuJoCo's time step (s).
     options : MujocoOptions
         Contact (time constant, damping ratio, friction, sphere radius) and solver settings.
+    energy : bool
+        Let MuJoCo compute the energies at every step (the engine records them; a speed
+        benchmark of MuJoCo alone leaves them off).
     """
     fm = biped.floating_model
     for name in URDF_JOINTS:
@@ -96,7 +101,7 @@ def mjcf_from_biped(biped: Biped, dt_s: float, options: MujocoOptions) -> str:
   <option timestep="{dt_s:.17g}" gravity="{g[0]:.17g} {g[1]:.17g} {g[2]:.17g}"
           integrator="{o.integrator}" solver="{o.solver}" cone="{o.cone}"
           iterations="{o.iterations}" tolerance="{o.tolerance:.17g}">
-    <flag energy="enable"/>
+    <flag energy="{'enable' if energy else 'disable'}"/>
   </option>
   <default><geom contype="0" conaffinity="0" friction="{mu:.17g} 0.005 0.0001"
                  solref="{o.timeconst_s:.17g} {o.dampratio:.17g}"/></default>

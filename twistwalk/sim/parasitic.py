@@ -90,7 +90,6 @@ Zero options.
 
 from __future__ import annotations
 
-import inspect
 import math
 import numbers
 from collections.abc import Callable
@@ -100,6 +99,7 @@ from typing import Any
 import numpy as np
 
 from twistwalk.errors import ParameterError, ShapeError
+from twistwalk.sim.stepper import _accepts_four_args  # the engines' own test
 
 __all__ = [
     "OPTION_FIELDS",
@@ -543,18 +543,3 @@ def delay_steps(delay_s: float, dt_s: float) -> int:
 
 def _steps(n: int) -> str:
     return "1 step" if n == 1 else f"{n} steps"
-
-
-def _accepts_four_args(fn: Callable[..., object]) -> bool:
-    """Whether ``fn`` declares a fourth positional parameter (or ``*args``), as the engines ask."""
-    try:
-        sig = inspect.signature(fn)
-    except (TypeError, ValueError):
-        return False
-    n = 0
-    for p in sig.parameters.values():
-        if p.kind is p.VAR_POSITIONAL:
-            return True
-        if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD):
-            n += 1
-    return n >= 4
