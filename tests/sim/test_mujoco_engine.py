@@ -250,3 +250,9 @@ def test_the_soft_contact_starts_loaded(biped):
     assert not flush.contact_active[0].any()  # on the surface: no load in the first step
     with pytest.raises(ParameterError, match="start_depth_m=-0.001 must be a number in"):
         MujocoOptions(start_depth_m=-1e-3)
+
+
+def test_a_run_may_start_later(biped, start):
+    """t0_s shifts the clock (MuJoCo's too): no false reset, the push windows move with it."""
+    res = MujocoSimulator(biped, 1e-3).run(*start, 0.01, _pd(start[0]), t0_s=2.0)
+    assert res.time_s[0] == 2.0 and res.n_steps == 10

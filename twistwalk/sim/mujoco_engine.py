@@ -377,6 +377,7 @@ class _MujocoRun:
         self.data = self.mj.MjData(sim.model)
         self.data.qpos[:] = _initial(q9_0, "q9_0", t0_s)
         self.data.qpos[1] -= sim.options.start_depth_m  # the stance corners carry load
+        self.data.time = self.t0_s  # MuJoCo's clock: a reset of the data shows as time 0
         self.data.qvel[:] = _initial(v9_0, "v9_0", t0_s)
         self.controller = controller
         for f in forces:
