@@ -63,11 +63,18 @@ Modules
 -------
 * :mod:`~twistwalk.pipeline.scenario` -- :class:`ScenarioOptions`, the tuning
   (:func:`tune_for_scenario`), the run (:func:`run_scenario`), :class:`ScenarioResult`;
+* :mod:`~twistwalk.pipeline.authority` -- the foot's acceleration authority and the
+  gains adapted to it (re-exported by ``scenario``);
+* :mod:`~twistwalk.pipeline.simulation` -- the engine (:func:`make_simulator`), the
+  progress bar and the run cut at the walk's end (re-exported by ``scenario``);
 * :mod:`~twistwalk.pipeline.records` -- :class:`RunRecord` (the run's arrays);
 * :mod:`~twistwalk.pipeline.analysis` -- :class:`StepReport` per step and the
   run's findings (settling, stance foot, saturation);
 * :mod:`~twistwalk.pipeline.report` -- ``summary.json`` (:func:`analyse_run`,
   :func:`verdict`, :data:`SUMMARY_SCHEMA`), pure functions of the records;
+* :mod:`~twistwalk.pipeline.schema` -- :data:`SUMMARY_SCHEMA` itself, and
+  :mod:`~twistwalk.pipeline.walking_table` -- the README's walking table (both
+  re-exported by ``report``);
 * :mod:`~twistwalk.pipeline.outputs` -- :func:`write_outputs`.
 """
 

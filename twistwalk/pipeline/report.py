@@ -47,6 +47,20 @@ from twistwalk.pipeline.analysis import (
     step_reports,
     torque_variation_per_s,
 )
+from twistwalk.pipeline.schema import _COUNT_OR_NULL as _COUNT_OR_NULL
+from twistwalk.pipeline.schema import _PER_JOINT as _PER_JOINT
+from twistwalk.pipeline.schema import _STEP_ITEM as _STEP_ITEM
+from twistwalk.pipeline.schema import (
+    SUMMARY_SCHEMA,
+    SUMMARY_SCHEMA_VERSION,
+)
+from twistwalk.pipeline.walking_table import (
+    WALKING_TABLE_COLUMNS,
+    format_walking_table,
+    summary_table_row,
+    walking_table_row,
+)
+from twistwalk.pipeline.walking_table import _cell as _cell
 
 if TYPE_CHECKING:
     from twistwalk.gaitopt.reference import Reference
@@ -72,10 +86,6 @@ __all__ = [
     "verdict",
     "walking_table_row",
 ]
-
-#: Version 2 (issue 12): the settling is the tolerance settling; the time into the
-#: layer is ``settling_into_layer_s``; ``settling_times_s`` is gone.
-SUMMARY_SCHEMA_VERSION = 2
 
 #: The statement of a run whose errors never left the boundary layer.
 NO_TWISTING_NOTE = (
@@ -677,155 +687,3 @@ def format_summary_table(
     if comparison:
         lines += _comparison_lines(comparison)
     return "\n".join(lines)
-
-
-# --------------------------------------------------------------------------- README table
-#: Columns of :func:`walking_table_row` and their headers in :func:`format_walking_table`.
-WALKING_TABLE_COLUMNS: dict[str, str] = {
-    "controller": "controller",
-    "contact_feasible": "projection",
-    "fell": "fell",
-    "tolerance_settling_max_s": "settling max (s)",
-    "tolerance_settling_max_per_joint_s": "settling per joint q1..q6 (s)",
-    "torque_total_variation_max_Nm_per_s": "torque TV max (N m/s)",
-    "torque_total_variation_Nm_per_s": "torque TV per joint (N m/s)",
-    "min_zmp_margin_m": "min ZMP margin (mm)",
-    "max_stance_foot_slip_m": "slip max (mm)",
-    "projection_infeasible_count": "QP infeasible",
-}
-
-
-def walking_table_row(result: ScenarioResult) -> dict[str, Any]:
-    """Return the row of the README's walking table for one run (:func:`summary_table_row`)."""
-    return summary_table_row(result.summary)
-
-
-def summary_table_row(summary: dict[str, Any]) -> dict[str, Any]:
-    """Return the walking-table row of a summary (``ScenarioResult.summary`` or ``summary.json``).
-
-    Keys: :data:`WALKING_TABLE_COLUMNS` plus ``steps_completed``, ``fall_step``,
-    ``fall_time_s``, ``layer_left_any``. ``tolerance_settling_max_s`` is
-    ``None`` when a joint did not settle after some counted impact (or none was
-    counted); ``contact_feasible`` and ``projection_infeasible_count`` are
-    ``None`` for runs that do not record them.
-    """
-    s = summary
-    sc = s["scenario"]
-    law = sc.get("law", "boundary-layer")  # transitional: `law` arrives with ctl (issue 12)
-    name = f"boundary-layer ε = {sc['boundary_layer']:g}" if law == "boundary-layer" else law
-    tv = s["torque_total_variation_Nm_per_s"]
-    return {
-        "controller": name,
-        "contact_feasible": sc.get("contact_feasible"),  # transitional, as `law`
-        "fell": s["fell"],
-        "steps_completed": s["steps_completed"],
-        "fall_step": s["fall_step"],
-        "fall_time_s": s["fall_time_s"],
-        "tolerance_settling_max_s": s["tolerance_settling_max_s"],
-        "tolerance_settling_max_per_joint_s": list(s["tolerance_settling_max_per_joint_s"]),
-        "torque_total_variation_max_Nm_per_s": None if tv is None else max(tv),
-        "torque_total_variation_Nm_per_s": tv,
-        "min_zmp_margin_m": s["min_zmp_margin_m"],
-        "max_stance_foot_slip_m": s["max_stance_foot_slip_m"],
-        "projection_infeasible_count": s["projection_infeasible_count"],
-        "layer_left_any": s["layer_left_any"],
-    }
-
-
-def _cell(key: str, row: dict[str, Any]) -> str:
-    v = row[key]
-    if key == "fell":
-        if not v:
-            return "no"
-        return f"yes (step {row['fall_step']}, {row['fall_time_s']:.3f} s)"
-    if key == "contact_feasible":
-        return "n/a" if v is None else ("on" if v else "off")
-    if key == "tolerance_settling_max_per_joint_s":
-        return " / ".join("never" if x is None else f"{x:.3f}" for x in v)
-    if key == "torque_total_variation_Nm_per_s":
-        return "-" if v is None else " / ".join(f"{x:.3g}" for x in v)
-    if key in ("min_zmp_margin_m", "max_stance_foot_slip_m"):
-        return "-" if v is None else f"{1e3 * v:.2f}"
-    if key == "tolerance_settling_max_s":
-        return "never" if v is None else f"{v:.3f}"
-    if key == "torque_total_variation_max_Nm_per_s":
-        return "-" if v is None else f"{v:.3g}"
-    return "n/a" if v is None else str(v)
-
-
-def format_walking_table(rows: list[dict[str, Any]]) -> str:
-    """Return the rows of :func:`walking_table_row` as a markdown table."""
-    head = "| " + " | ".join(WALKING_TABLE_COLUMNS.values()) + " |"
-    rule = "|" + "|".join("---" for _ in WALKING_TABLE_COLUMNS) + "|"
-    body = ["| " + " | ".join(_cell(k, r) for k in WALKING_TABLE_COLUMNS) + " |" for r in rows]
-    return "\n".join([head, rule, *body])
-
-
-_STEP_ITEM = {
-    "type": "object",
-    "required": ["index", "tolerance_settling_s", "settled_within_Td", "settling_into_layer_s",
-                 "layer_left", "tol_q_rad", "tol_v_rad_s", "min_zmp_margin_m"],
-    "properties": {
-        "tolerance_settling_s": {"type": "array", "minItems": 6, "maxItems": 6,
-                                 "items": {"type": ["number", "null"]}},
-        "settled_within_Td": {"type": "array", "items": {"type": "boolean"}},
-        "settling_into_layer_s": {"type": ["array", "null"]},
-        "layer_left": {"type": ["array", "null"], "items": {"type": "boolean"}},
-        "min_zmp_margin_m": {"type": ["number", "null"]},
-    },
-}  # fmt: skip
-_PER_JOINT = {"type": "array", "minItems": 6, "maxItems": 6, "items": {"type": ["number", "null"]}}
-_COUNT_OR_NULL = {"type": ["integer", "null"], "minimum": 0}
-
-#: JSON schema of ``summary.json`` (the required keys and their types).
-SUMMARY_SCHEMA: dict[str, Any] = {
-    "$schema": "https://json-schema.org/draft/2020-12/schema",
-    "title": "twistwalk simulate summary",
-    "type": "object",
-    "required": [
-        "schema_version", "steps_completed", "fell", "fall_reason", "gains", "N",
-        "tol_q_rad", "tol_v_rad_s", "tolerance_settling_s", "tolerance_settling_max_s",
-        "tolerance_settling_max_per_joint_s", "settling_into_layer_s", "all_settled_within_Td",
-        "settling_failures", "layer_left_any", "twisting_branch_note", "impact_times_s",
-        "step_times_s", "step_lengths_m", "max_stance_foot_slip_m",
-        "max_stance_foot_rotation_rad", "torque_peaks_Nm", "saturation_counts",
-        "torque_total_variation_Nm_per_s", "min_zmp_margin_m", "projection_infeasible_count",
-        "scuff_count", "pgs", "steps", "verdict",
-    ],
-    "properties": {
-        "schema_version": {"const": SUMMARY_SCHEMA_VERSION},
-        "steps_completed": {"type": "integer", "minimum": 0},
-        "fell": {"type": "boolean"},
-        "fall_reason": {"type": ["string", "null"]},
-        "gains": {"type": "object", "required": ["mu1", "mu2"],
-                  "properties": {"mu1": {"type": "number"}, "mu2": {"type": "number"}}},
-        "N": {"type": "number", "minimum": 0},
-        "tol_q_rad": {"type": "number", "exclusiveMinimum": 0},
-        "tol_v_rad_s": {"type": "number", "exclusiveMinimum": 0},
-        "tolerance_settling_s": {"type": "array", "items": _PER_JOINT},
-        "tolerance_settling_max_s": {"type": ["number", "null"]},
-        "tolerance_settling_max_per_joint_s": _PER_JOINT,
-        "settling_into_layer_s": {"type": "array", "items": _PER_JOINT},
-        "all_settled_within_Td": {"type": "boolean"},
-        "settling_failures": {"type": "array", "items": {
-            "type": "object",
-            "required": ["impact", "joint", "tolerance_settling_s", "settling_into_layer_s"]}},
-        "layer_left_any": {"type": ["boolean", "null"]},
-        "twisting_branch_note": {"type": ["string", "null"]},
-        "impact_times_s": {"type": "array", "items": {"type": "number"}},
-        "step_times_s": {"type": "array", "items": {"type": ["number", "null"]}},
-        "step_lengths_m": {"type": "array", "items": {"type": "number"}},
-        "max_stance_foot_slip_m": {"type": "number"},
-        "max_stance_foot_rotation_rad": {"type": "number"},
-        "torque_peaks_Nm": {"type": ["array", "null"]},
-        "saturation_counts": {"type": "array", "items": {"type": "integer"}},
-        "torque_total_variation_Nm_per_s": {"type": ["array", "null"],
-                                            "items": {"type": "number", "minimum": 0}},
-        "min_zmp_margin_m": {"type": ["number", "null"]},
-        "projection_infeasible_count": _COUNT_OR_NULL,
-        "scuff_count": _COUNT_OR_NULL,
-        "pgs": {"type": "object"},
-        "steps": {"type": "array", "items": _STEP_ITEM},
-        "verdict": {"type": "string"},
-    },
-}  # fmt: skip

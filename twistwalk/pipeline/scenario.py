@@ -24,7 +24,6 @@ from twistwalk.control.feasible import (
     DEFAULT_DCM_BAND_M,
     DEFAULT_DCM_RATE_1_S,
     DEFAULT_ZMP_MARGIN_M,
-    ContactLimits,
     DcmBarrier,
     FeasibleProjector,
     dcm_omega_1_s,
@@ -40,9 +39,17 @@ from twistwalk.errors import ParameterError
 from twistwalk.featured import FEATURED
 from twistwalk.gaitopt.reference import Reference, load_default_reference
 from twistwalk.model.biped import Biped
-from twistwalk.model.conventions import STANCE_JOINTS
 from twistwalk.model.feet import foot_pitch_from_corners
 from twistwalk.pipeline.analysis import StepReport, step_reports
+from twistwalk.pipeline.authority import (
+    AUTHORITY_GAINS_JOINTS,
+    AUTHORITY_GAINS_NOTE,
+    authority_adapted_gains,
+    authority_report,
+    contact_limits,
+    feasible_settling_times,
+    with_authority_gains,
+)
 from twistwalk.pipeline.records import RunRecord, record_run
 from twistwalk.pipeline.report import (
     has_boundary_layer,
@@ -50,10 +57,20 @@ from twistwalk.pipeline.report import (
     summarise,
     verdict,
 )
+from twistwalk.pipeline.simulation import (
+    ENGINES,
+    POST_FALL_S,
+    _end_of_walk,
+    _Progress,
+    make_simulator,
+    mujoco_options,
+)
+from twistwalk.pipeline.simulation import _cut_record as _cut_record
+from twistwalk.pipeline.simulation import _cut_sim as _cut_sim
 from twistwalk.sim.events import FallDetector
 from twistwalk.sim.parasitic import ParasiticLoop, ParasiticOptions, delay_steps
 from twistwalk.sim.result import SimResult
-from twistwalk.sim.stepper import DEFAULT_DT_S, DEFAULT_FRICTION, ExternalForce, Simulator
+from twistwalk.sim.stepper import DEFAULT_DT_S, DEFAULT_FRICTION, ExternalForce
 
 __all__ = [
     "ENGINES",
@@ -80,9 +97,6 @@ __all__ = [
     "with_authority_gains",
     "with_options",
 ]
-
-#: The simulation engines of :attr:`ScenarioOptions.engine`: the own simulator, MuJoCo.
-ENGINES: tuple[str, ...] = ("twistwalk", "mujoco")
 
 #: Default bound r0 on the post-impact tracking error |(e1_i, e2_i)| (assumption 2):
 #: the walk on the reference without push measures at most about 0.06 after its
@@ -402,170 +416,6 @@ def tune_for_scenario(
     }
 
 
-#: What ``summary.json`` says of gains adapted to the authority (``gains.note``).
-AUTHORITY_GAINS_NOTE = (
-    "the adapted joints' pairs (mu1, mu2) keep the rules' sum mu1 + mu2 but set mu2 - mu1 = "
-    "b_i / 2 < N: they are outside the tuning rules, so their settling is measured, not certified"
-)
-
-
-#: The joints (stance order) that :func:`authority_adapted_gains` may adapt by default:
-#: the stance ankle only. Measured (docs/walking-laws.md, 8 pushed steps): adapting every
-#: joint with b_i < D (ankle, knee 1.22, hip 4.02 rad/s²) settles worse, e.g. e1 within
-#: 0.529 s > T^d at h = 1e-3 (ankle only: 0.397 s) and the knee in (e1, e2) only within
-#: 0.289 s at h = 2e-4 (ankle only: 0.005 s).
-AUTHORITY_GAINS_JOINTS: tuple[int, ...] = (0,)
-
-
-def authority_adapted_gains(
-    mu1: float,
-    mu2: float,
-    authority_rad_s2: Any,
-    joints: tuple[int, ...] | None = AUTHORITY_GAINS_JOINTS,
-) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
-    """Per-joint twisting gains fitted to the foot's acceleration authority.
-
-    The rule: on every joint i of ``joints`` with authority ``b_i < D = μ2 − μ1`` the pair is
-    replaced by ``μ1_i = (S − D_i)/2``, ``μ2_i = (S + D_i)/2`` with the rules'
-    sum ``S = μ1 + μ2`` kept and ``D_i = b_i / 2``; the other joints keep
-    (μ1, μ2). Reason: the contact-feasible projection clips u_i to about ±b_i;
-    with D > b_i both levels ±S and ±D of the twisting law are clipped and the
-    clipped law is the undamped relay −b_i sign(e1); with D_i < b_i it is a
-    twisting law again (gains (b_i − D_i)/2, (b_i + D_i)/2). ``D_i = b_i / 2``
-    is the measured choice (docs/walking-laws.md); the adapted pairs violate
-    the rules (μ2 − μ1 > N), so their settling is measured, not certified.
-
-    Parameters
-    ----------
-    mu1, mu2 : float
-        The tuned gains (rad/s²), ``mu2 >= mu1``.
-    authority_rad_s2 : array_like
-        b_i per joint (rad/s², inf: unlimited), stance order.
-    joints : tuple of int or None
-        The joints that may be adapted (default :data:`AUTHORITY_GAINS_JOINTS`,
-        the stance ankle: the measured choice); ``None``: every joint.
-
-    Returns
-    -------
-    mu1, mu2 : numpy.ndarray
-        The per-joint gains.
-    adapted : tuple of int
-        The indices of the adapted joints.
-    """
-    b = np.asarray(authority_rad_s2, dtype=float)
-    if b.ndim != 1 or np.any(np.isnan(b)) or np.any(b < 0):
-        raise ParameterError(f"authority_rad_s2={authority_rad_s2!r} must be values >= 0")
-    if not (math.isfinite(mu1) and math.isfinite(mu2) and 0 <= mu1 <= mu2):
-        raise ParameterError(f"gains mu1={mu1}, mu2={mu2} must be finite with 0 <= mu1 <= mu2")
-    total, diff = mu1 + mu2, mu2 - mu1
-    allowed = np.zeros(b.shape, dtype=bool)
-    allowed[list(range(b.size)) if joints is None else list(joints)] = True
-    adapted = allowed & (b < diff)
-    d = np.where(adapted, 0.5 * b, diff)
-    return 0.5 * (total - d), 0.5 * (total + d), tuple(int(i) for i in np.flatnonzero(adapted))
-
-
-def with_authority_gains(tuning: dict[str, Any], authority_rad_s2: Any) -> dict[str, Any]:
-    """Return a copy of a :func:`tune_for_scenario` result with the adapted per-joint gains.
-
-    Adds ``mu1_per_joint``, ``mu2_per_joint`` (lists, stance order),
-    ``adapted_joints`` (joint names) and ``gains_note``
-    (:data:`AUTHORITY_GAINS_NOTE`); ``mu1``, ``mu2`` stay the rules' values.
-    """
-    m1, m2, idx = authority_adapted_gains(tuning["mu1"], tuning["mu2"], authority_rad_s2)
-    return {
-        **tuning,
-        "mu1_per_joint": [float(x) for x in m1],
-        "mu2_per_joint": [float(x) for x in m2],
-        "adapted_joints": [STANCE_JOINTS[i] for i in idx],
-        "gains_note": AUTHORITY_GAINS_NOTE,
-    }
-
-
-# --------------------------------------------------------------------------- contact, authority
-def contact_limits(options: ScenarioOptions) -> ContactLimits:
-    """Return what the stance foot can carry, for the projection and the authority.
-
-    The design friction μ = 0.5 (the gait's; the simulator's 0.7 leaves a
-    margin), F_z >= 10 N, the ZMP margin ``options.zmp_margin_m``, the URDF
-    torque limits, and the rows made robust to any hip force up to the
-    scenario's push, ``|F_x| <= |F_xω|``, ``|F_z| <= |F_yω|``, in the
-    torques-held reading (what the pre-feedback does within a control step:
-    :mod:`twistwalk.control.feasible`). The controller does not know when the
-    push acts, so the bound holds at every step.
-    """
-    fx, fz = (abs(float(f)) for f in options.push_force_N)
-    return ContactLimits(zmp_margin_m=options.zmp_margin_m, external_hip_force_bound_N=(fx, fz))
-
-
-def authority_report(
-    biped: Biped,
-    reference: Reference,
-    options: ScenarioOptions,
-    tuning: dict[str, Any],
-    feasible: bool = False,
-    samples: int = 200,
-) -> dict[str, Any]:
-    """Acceleration authority of the foot along the reference and whether μ1 + μ2 fits it.
-
-    Returns a JSON-ready dict: ``authority`` (:meth:`AccelerationAuthority.to_dict`),
-    ``peak_rad_s2`` (μ1 + μ2), ``fits_per_joint`` and ``fits_box`` (per joint),
-    ``all_fit`` and ``smallest_settling_time``: the rules' smallest T^d per joint
-    inside the per-joint authority, with ``feasible`` also the certificate's
-    (:func:`feasible_settling_times`).
-    """
-    from twistwalk.control.authority import acceleration_authority
-
-    auth = acceleration_authority(biped, reference, contact_limits(options), samples=samples)
-    fit = auth.fits(tuning["mu1"], tuning["mu2"])
-    out: dict[str, Any] = {
-        "authority": auth.to_dict(),
-        "mu1": tuning["mu1"],
-        "mu2": tuning["mu2"],
-        "peak_rad_s2": fit.peak_rad_s2,
-        "fits_per_joint": list(fit.per_joint),
-        "fits_box": list(fit.box),
-        "all_fit": fit.all_fit,
-    }
-    # the rules' smallest T^d is instant, the certificate's takes seconds: only with feasible
-    out["smallest_settling_time"] = feasible_settling_times(
-        auth.per_joint_rad_s2, tuning["N"], options.r0,
-        methods=("rules", "certified") if feasible else ("rules",),
-    )  # fmt: skip
-    return out
-
-
-def feasible_settling_times(
-    budget_rad_s2: Any, N: float, r0: float, methods: tuple[str, ...] = ("rules", "certified")
-) -> dict[str, Any]:
-    """Smallest T^d per joint inside ``budget_rad_s2``, rules and certificate (JSON-ready).
-
-    Per method: :meth:`FeasibleSettlingTime.to_dict` plus ``paper_settling_time_s``,
-    the single T^d the paper would use (the largest of the per-joint ones, None
-    if some joint has none) and ``none_feasible_joints``. The certificate uses a
-    coarse tolerance (T^d to 5 %, gains to 1e-3) to keep the call within
-    seconds.
-    """
-    from twistwalk.control.authority import smallest_feasible_settling_time
-    from twistwalk.model.conventions import STANCE_JOINTS
-
-    out: dict[str, Any] = {}
-    extras = {"rules": {}, "certified": {"gain_rel_tol": 1e-3}}
-    for method in methods:
-        extra = extras[method]
-        res = smallest_feasible_settling_time(
-            budget_rad_s2, N, r0, method=method, rel_tol=0.05, **extra
-        )
-        d = res.to_dict()
-        d["paper_settling_time_s"] = d["largest_s"] if all(res.feasible) else None
-        d["none_feasible_joints"] = [
-            STANCE_JOINTS[i] for i, ok in enumerate(res.feasible) if not ok
-        ]
-        d["summary"] = res.summary()
-        out[method] = d
-    return out
-
-
 def initial_error_direction(biped: Biped, reference: Reference, error_rad: float) -> np.ndarray:
     """Direction (6,) of the initial error of the perturbation experiment (max-norm 1).
 
@@ -635,54 +485,6 @@ def events_entry(run: RunRecord) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- simulation
-class _Progress:
-    """Progress of the simulated time on ``stream``: a tqdm bar on a terminal, else lines.
-
-    Not a terminal (a file, a pipe): one plain line per tenth of the run, no
-    carriage returns. :meth:`close` ends the bar (with the time of a fall) so
-    that the next message starts on its own line.
-    """
-
-    def __init__(self, total_s: float, stream: Any) -> None:
-        self.total_s, self.stream = total_s, stream
-        self.tty = bool(getattr(stream, "isatty", lambda: False)())
-        self.last = 0.0
-        self.bar = None
-        if self.tty:
-            from tqdm import tqdm
-
-            self.bar = tqdm(
-                total=round(total_s, 3), file=stream, unit="s", leave=True,
-                desc="  simulating", bar_format="{desc} {bar} {n:.2f}/{total:.2f} s "
-                "[{elapsed}<{remaining}]{postfix}",
-            )  # fmt: skip
-
-    def __call__(self, step: int, t_s: float, q9: np.ndarray, v9: np.ndarray) -> None:
-        if step % 50:
-            return
-        if self.bar is not None:
-            self.bar.update(round(t_s - self.last, 6))
-            self.last = t_s
-        elif t_s - self.last >= 0.1 * self.total_s - 1e-12:
-            self.last = t_s
-            self.stream.write(f"  simulating: t = {t_s:.2f} / {self.total_s:.2f} s\n")
-            self.stream.flush()
-
-    def close(self, end_s: float, fall_time_s: float | None = None) -> None:
-        """End the progress at ``end_s`` (a fall: said on the same line, then a new line)."""
-        tail = "" if fall_time_s is None else (
-            f" (fell at t = {fall_time_s:.3f} s; simulated on to show the fall)"
-        )  # fmt: skip
-        if self.bar is not None:
-            if tail:
-                self.bar.set_postfix_str(tail.strip(" ()"), refresh=False)
-            self.bar.update(round(end_s - self.last, 6))
-            self.bar.close()
-        else:
-            self.stream.write(f"  simulating: done, t = {end_s:.2f} / {self.total_s:.2f} s{tail}\n")
-        self.stream.flush()
-
-
 def _controller(
     biped: Biped, reference: Reference, options: ScenarioOptions, tuning: dict[str, Any]
 ) -> CompiledWalkingController:
@@ -756,44 +558,6 @@ def _scenario_tuning(
             auth = authority_report(biped, reference, options, tuning, feasible=feasible_settling)
         tuning = with_authority_gains(tuning, auth["authority"]["per_joint_rad_s2"])
     return tuning, auth
-
-
-def mujoco_options(options: ScenarioOptions) -> Any:
-    """Return the :class:`~twistwalk.sim.mujoco_engine.MujocoOptions` of the scenario."""
-    from twistwalk.sim.mujoco_engine import MujocoOptions
-
-    return MujocoOptions(
-        timeconst_s=options.mj_timeconst_s,
-        dampratio=options.mj_dampratio,
-        friction_coefficient=options.friction_coefficient,
-        sphere_radius_m=options.mj_sphere_radius_m,
-        solver=options.mj_solver,
-        cone=options.mj_cone,
-        integrator=options.mj_integrator,
-        start_depth_m=options.mj_start_depth_m,
-    )
-
-
-def make_simulator(
-    sim_biped: Biped, options: ScenarioOptions, fall_detector: FallDetector | None
-) -> Any:
-    """Return the scenario's engine: the own :class:`Simulator` or a ``MujocoSimulator``.
-
-    Both have ``run(q9, v9, duration_s, controller, pushes, on_step=, post_fall_s=)``
-    returning a :class:`~twistwalk.sim.result.SimResult`, and the same fall checks.
-    """
-    if options.engine == "mujoco":
-        from twistwalk.sim.mujoco_engine import MujocoSimulator
-
-        return MujocoSimulator(
-            sim_biped, options.dt_s, mujoco_options(options), fall_detector=fall_detector
-        )
-    return Simulator(
-        sim_biped,
-        dt_s=options.dt_s,
-        friction_coefficient=options.friction_coefficient,
-        fall_detector=fall_detector,
-    )
 
 
 def dcm_barrier(biped: Biped, reference: Reference, options: ScenarioOptions) -> DcmBarrier | None:
@@ -923,61 +687,6 @@ def _initial_error_least_time(
         return None
     e1_0 = options.initial_error_rad * np.asarray(direction, dtype=float)
     return initial_error_least_time_s(e1_0, auth["authority"]["per_joint_rad_s2"])
-
-
-#: Time simulated after a detected fall (s) so that the fall can be seen (``run.npz``
-#: marks these samples ``post_fall``; no metric counts them).
-POST_FALL_S = 0.5
-
-
-def _cut_record(run: RunRecord, m: int) -> RunRecord:
-    """Return the first ``m`` calls of ``run`` (the impacts and scuffs up to them)."""
-    from twistwalk.pipeline.records import _PER_CALL_SHAPES
-
-    if m >= run.calls:
-        return run
-    t_end = float(run.time_s[m - 1]) + 1e-12
-    cut = {name: getattr(run, name)[:m] for name in _PER_CALL_SHAPES}
-    cut["impact_times_s"] = run.impact_times_s[run.impact_times_s <= t_end]
-    cut["scuff_times_s"] = run.scuff_times_s[run.scuff_times_s <= t_end]
-    return replace(run, **cut)
-
-
-def _cut_sim(res: SimResult, steps: int) -> SimResult:
-    """Return the first ``steps`` steps of ``res`` (states: ``steps + 1``)."""
-    import dataclasses
-
-    n = res.torque_Nm.shape[0]
-    if steps >= n:
-        return res
-    cut = {}
-    for f in dataclasses.fields(res):
-        v = getattr(res, f.name)
-        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] in (n, n + 1):
-            cut[f.name] = v[: steps + (v.shape[0] - n)]
-    return replace(res, **cut)
-
-
-def _end_of_walk(run: RunRecord, sim: SimResult, options: ScenarioOptions) -> tuple[Any, Any]:
-    """Cut the run before the impact after the requested ones (the walk asked for ends there).
-
-    ``options.steps`` impacts and the settling window after the last one are
-    the walk; an impact ending that window ends the run: its sample, the call
-    before it (whose time step holds the landing impulse, as
-    :func:`~twistwalk.pipeline.analysis.stance_zmp_margin_m` says) and anything
-    later, a fall included, are not part of the walk.
-    """
-    impacts = np.asarray(run.impact_times_s)
-    if impacts.size <= options.steps:
-        return run, sim
-    t_stop = float(impacts[options.steps])
-    if sim.fell and sim.fall_time_s <= t_stop:
-        return run, sim
-    m = int(round((t_stop - float(run.time_s[0])) / options.dt_s)) - 1
-    cut_sim = _cut_sim(sim, m)
-    if cut_sim.fell:
-        cut_sim = replace(cut_sim, fell=False, fall_reason="", fall_time_s=math.nan)
-    return _cut_record(run, m), cut_sim
 
 
 #: The stance foot counts as tipped over (a fall) past this pitch (rad), outside the
