@@ -17,7 +17,6 @@ KNOWN_EXCEPTIONS = {
     "twistwalk/control/feasible.py",  # 897
     "twistwalk/pipeline/report.py",  # 829
     "twistwalk/pipeline/scenario.py",  # 967
-    "twistwalk/sim/stepper.py",  # 872
 }
 
 

@@ -3,6 +3,8 @@
 * :mod:`twistwalk.sim.contact` -- the frictional contact solver (projected
   Gauss-Seidel for the simulator, mode enumeration as a reference).
 * :mod:`twistwalk.sim.stepper` -- the Moreau-Jean time-stepping :class:`Simulator` (its loop).
+* :mod:`twistwalk.sim.contact_state` -- :class:`ContactState`, what the controller sees.
+* :mod:`twistwalk.sim.forces` -- :class:`ExternalForce`, a force over a time window.
 * :mod:`twistwalk.sim.options` -- :class:`SimOptions`, the simulator's validated settings.
 * :mod:`twistwalk.sim.simmodel` -- building the compiled constants and state of a run.
 * ``twistwalk.sim._kernels`` (private) -- the compiled kernels: kinematics, linear algebra,

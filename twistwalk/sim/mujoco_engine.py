@@ -7,7 +7,7 @@ contacts, so that a walk can be checked against a second contact model:
   checked against it when the simulator is built (M, C v + g, corner Jacobians to
   1e-9, :func:`~twistwalk.sim.mjcf.check_mjcf`);
 * ``run`` takes and returns the same things (``q9``, ``v9``, the controller,
-  :class:`~twistwalk.sim.stepper.ExternalForce`, ``on_step``, ``post_fall_s``) and
+  :class:`~twistwalk.sim.forces.ExternalForce`, ``on_step``, ``post_fall_s``) and
   returns a :class:`~twistwalk.sim.result.SimResult`, so every record, report,
   figure and the 3D view work on a MuJoCo run; ``metadata["engine"]`` says
   ``"mujoco"``;
@@ -187,7 +187,7 @@ class MujocoContact:
 
     Implements :class:`~twistwalk.sim.protocol.ContactView` (``frames``, ``active``,
     ``force_N``) and the corners' kinematics of the own engine's
-    :class:`~twistwalk.sim.stepper.ContactState` (``position_m``, ``velocity_m_s``,
+    :class:`~twistwalk.sim.contact_state.ContactState` (``position_m``, ``velocity_m_s``,
     ``gap_m``, ``impulse_Ns``, ``touching``, ``foot_touching``, ``foot_flat``,
     ``touching_frames``). One object serves the whole run; the arrays are read-only
     views valid during the call.

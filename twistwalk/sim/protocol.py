@@ -3,12 +3,12 @@
 Both engines pass an object with (at least) these three attributes as the
 fourth argument of ``controller(t_s, q9, v9, contact)``:
 
-* the own simulator's :class:`~twistwalk.sim.stepper.ContactState`;
+* the own simulator's :class:`~twistwalk.sim.contact_state.ContactState`;
 * MuJoCo's :class:`~twistwalk.sim.mujoco_engine.MujocoContact`.
 
 A controller that reads nothing else of ``contact`` runs unchanged in both
 engines (the walking controllers read ``frames`` and ``active``). Everything
-else a :class:`~twistwalk.sim.stepper.ContactState` offers (gaps, impulses,
+else a :class:`~twistwalk.sim.contact_state.ContactState` offers (gaps, impulses,
 ``M`` and ``C v + g``) is the own engine's and may be missing elsewhere.
 """
 

@@ -21,8 +21,9 @@ and ``q9`` integrates linearly). Step ``k``, from ``t_k = t_0 + k h`` to
    3 to 6; this planar kinematics is checked against Pinocchio's frames and
    energy when the simulator is built.
 2. The controller is called with ``(t_k, q_k, v_k)`` (and, if it takes a fourth
-   argument, the :class:`ContactState`); its torques ``tau`` (URDF joint
-   order) and the external forces ``F_e`` (generalised ``J_e^T F_e``, averaged
+   argument, the :class:`~twistwalk.sim.contact_state.ContactState`); its
+   torques ``tau`` (URDF joint order) and the external forces ``F_e``
+   (generalised ``J_e^T F_e``, averaged
    over the part of the step inside each force's window) make the
    generalised force ``Q``.
 3. Free velocity ``v_free = v_k + h M^-1 (Q - b)`` (Cholesky of ``M``).
@@ -110,7 +111,6 @@ import dataclasses
 import inspect
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -120,7 +120,7 @@ from twistwalk._numba_cache import announce_compile
 from twistwalk.errors import ParameterError, SimulationError
 from twistwalk.model.biped import Biped
 from twistwalk.sim._kernels.kinematics import joint_frames, point_kinematics
-from twistwalk.sim._kernels.layout import NJ, NV, SimData, SimTrace, SolverStat
+from twistwalk.sim._kernels.layout import NJ, NV, SimTrace, SolverStat
 from twistwalk.sim._kernels.linalg import symmetrize
 from twistwalk.sim._kernels.modes import STICK
 from twistwalk.sim._kernels.stages import (
@@ -132,7 +132,9 @@ from twistwalk.sim._kernels.stages import (
     step,
 )
 from twistwalk.sim.contact import solve_contact
+from twistwalk.sim.contact_state import ContactState, _compiled_entry, _readonly
 from twistwalk.sim.events import describe_fall
+from twistwalk.sim.forces import ExternalForce
 from twistwalk.sim.options import DEFAULT_DT_S, DEFAULT_FRICTION, SimOptions, gravity_vector
 from twistwalk.sim.result import SimResult
 from twistwalk.sim.simmodel import build_sim_model, check_kinematics, new_sim_data
@@ -161,189 +163,6 @@ STATUS_MESSAGES: dict[StepStatus, str] = {
 }
 
 _OPTION_NAMES = tuple(f.name for f in dataclasses.fields(SimOptions))
-
-
-@dataclass(frozen=True)
-class ExternalForce:
-    """A force on a body point, constant over a time window (e.g. the hip push).
-
-    Applied as the generalised force ``J^T F`` with ``J`` the (x, z) Jacobian of
-    the frame origin; over a step that overlaps the window only partly, the
-    force is scaled by the overlap fraction, so the impulse ``F duration_s`` is
-    exact whatever the step.
-
-    Attributes
-    ----------
-    frame : str
-        Frame of the floating model at whose origin the force acts (default
-        ``"torso"``: the hip).
-    force_world_N : tuple of float
-        (F_x, F_z) in the world frame (default the paper's push, (50, 2.5) N).
-    start_s : float
-        Start of the window (default 1.08 s).
-    duration_s : float
-        Length of the window (default 0.07 s), ``>= 0``.
-    """
-
-    frame: str = "torso"
-    force_world_N: tuple[float, float] = (50.0, 2.5)
-    start_s: float = 1.08
-    duration_s: float = 0.07
-
-    def __post_init__(self) -> None:
-        f = np.asarray(self.force_world_N, dtype=float)
-        if f.shape != (2,) or not np.all(np.isfinite(f)):
-            raise ParameterError(
-                f"ExternalForce.force_world_N must be two finite numbers (F_x, F_z), "
-                f"got {self.force_world_N!r}"
-            )
-        object.__setattr__(self, "force_world_N", (float(f[0]), float(f[1])))
-        if not math.isfinite(self.start_s):
-            raise ParameterError(f"ExternalForce.start_s must be finite, got {self.start_s}")
-        if not (math.isfinite(self.duration_s) and self.duration_s >= 0.0):
-            raise ParameterError(
-                f"ExternalForce.duration_s must be finite and >= 0, got {self.duration_s}"
-            )
-
-    def weights(self, t0_s: float, dt_s: float, n_steps: int) -> np.ndarray:
-        """Fraction of each step ``[t0 + k dt, t0 + (k+1) dt)`` inside the window, shape (n,)."""
-        t = t0_s + dt_s * np.arange(n_steps)
-        lo = np.maximum(t, self.start_s)
-        hi = np.minimum(t + dt_s, self.start_s + self.duration_s)
-        return np.clip(hi - lo, 0.0, dt_s) / dt_s
-
-
-class ContactState:
-    """What the simulator knows about the contacts at the start of a step.
-
-    Passed as fourth argument to a controller that takes one, and to a
-    :class:`~twistwalk.sim.events.FallDetector` ``check``. One object is reused
-    for the whole run and describes the current state ``(t_s, q9, v9)`` of the
-    call; its arrays are read-only views valid during the call -- copy what you
-    keep.
-
-    An impact shows as a foot's corners becoming :attr:`active` (a positive
-    normal impulse during the step that led to the current state): e.g.
-    ``contact.foot_touching("right")`` turning true while the right foot swings.
-
-    Attributes
-    ----------
-    frames : tuple of str
-        Contact frame names, the order of every per-contact array.
-    step : int
-        Index of the step about to be taken.
-    time_s : float
-        Time of the current state.
-    """
-
-    def __init__(self, sim: Simulator, data: SimData) -> None:
-        self.frames = sim.contact_frames
-        self._index = {name: i for i, name in enumerate(self.frames)}
-        self.step = 0
-        self.time_s = 0.0
-        self._model = sim.sim_model
-        self._dt_s = sim.dt_s
-        self._data = data
-        self._impulse = _readonly(data.impulse)
-        self._active_i = data.active
-        m = len(self.frames)
-        # own kinematics arrays, so that reading them never disturbs the kernels'
-        self._position = np.zeros((m, 2))
-        self._velocity = np.zeros((m, 2))
-        self._gap = np.zeros(m)
-        self._jacobian = np.zeros((2 * m, NV))
-        self._frames_xzth = np.zeros((3, NV))
-        self._kin_step = -1
-        self._kernels: tuple[Callable[..., object], Callable[..., object]] | None = None
-        self._M = _readonly(data.M)
-        self._b = _readonly(data.nle)
-
-    def _kinematics(self) -> None:
-        if self._kin_step != self.step:
-            fx, fz, fth = self._frames_xzth
-            args_f = (self._data.q, self._model, fx, fz, fth)
-            args_p = (self._data.v, self._model, fx, fz, fth, self._position, self._velocity,
-                      self._gap, self._jacobian)  # fmt: skip
-            if self._kernels is None:  # first call: compile, then skip numba's dispatch
-                joint_frames(*args_f)
-                point_kinematics(*args_p)
-                self._kernels = (
-                    _compiled_entry(joint_frames, args_f),
-                    _compiled_entry(point_kinematics, args_p),
-                )
-            frames_fn, points_fn = self._kernels
-            frames_fn(*args_f)
-            points_fn(*args_p)
-            self._kin_step = self.step
-
-    @property
-    def position_m(self) -> np.ndarray:
-        """Contact point positions (x, z) at the current state, shape (m, 2)."""
-        self._kinematics()
-        return _readonly(self._position)
-
-    @property
-    def velocity_m_s(self) -> np.ndarray:
-        """Contact point velocities (x, z) at the current state, shape (m, 2)."""
-        self._kinematics()
-        return _readonly(self._velocity)
-
-    @property
-    def gap_m(self) -> np.ndarray:
-        """Height of each contact point above the ground at the current state, shape (m,)."""
-        self._kinematics()
-        return _readonly(self._gap)
-
-    @property
-    def impulse_Ns(self) -> np.ndarray:
-        """(normal, tangential) impulse of each contact during the last step, shape (m, 2)."""
-        return self._impulse
-
-    @property
-    def force_N(self) -> np.ndarray:
-        """Mean contact force over the last step, impulse / dt, shape (m, 2) (a new array)."""
-        return self._impulse / self._dt_s
-
-    @property
-    def active(self) -> np.ndarray:
-        """Whether each contact took a positive normal impulse during the last step, (m,)."""
-        return self._active_i != 0
-
-    @property
-    def mass_matrix(self) -> np.ndarray:
-        """Mass matrix M(q9) of the floating model at the current state, (9, 9)."""
-        return self._M
-
-    @property
-    def nonlinear_effects(self) -> np.ndarray:
-        """C(q9, v9) v9 + g(q9) of the floating model at the current state, (9,)."""
-        return self._b
-
-    def touching(self, frame: str) -> bool:
-        """Whether contact ``frame`` took a positive normal impulse during the last step."""
-        try:
-            return bool(self._active_i[self._index[frame]])
-        except KeyError:
-            raise KeyError(f"{frame!r} is not a contact frame: {self.frames}") from None
-
-    def foot_touching(self, side: str) -> bool:
-        """Whether the heel or the toe of foot ``side`` touched the ground during the last step."""
-        return any(
-            bool(self._active_i[self._index[name]])
-            for name in (f"{side}_heel", f"{side}_toe")
-            if name in self._index
-        )
-
-    def foot_flat(self, side: str) -> bool:
-        """Whether both the heel and the toe of foot ``side`` touched during the last step."""
-        names = (f"{side}_heel", f"{side}_toe")
-        return all(
-            name in self._index and bool(self._active_i[self._index[name]]) for name in names
-        )
-
-    def touching_frames(self) -> tuple[str, ...]:
-        """Names of the contacts active during the last step."""
-        return tuple(name for name, i in self._index.items() if self._active_i[i])
 
 
 class Simulator:
@@ -810,35 +629,6 @@ def _checked_torques(tau: object, k: int, t: float) -> np.ndarray:
             t,
         )
     return arr
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    view = a.view()
-    view.flags.writeable = False
-    return view
-
-
-def _compiled_entry(dispatcher: Callable[..., object], args: tuple) -> Callable[..., object]:
-    """Return the compiled entry point of ``dispatcher`` for the types of ``args``.
-
-    Falls back to the dispatcher itself if numba's internals differ.
-
-    Calling it skips numba's per-call type resolution of the arguments (the
-    records are NamedTuples of many arrays). It is only valid for arguments
-    of exactly those types, which the run loop guarantees (its own records,
-    Pinocchio's views, and torques checked to be C-contiguous float64 (6,)
-    arrays).
-    """
-    try:
-        from numba import typeof
-
-        sig = tuple(typeof(a) for a in args)
-        cres = dispatcher.overloads.get(sig)  # type: ignore[attr-defined]
-        if cres is not None:
-            return cres.entry_point
-    except Exception:  # a numba without these internals: keep the dispatcher
-        pass
-    return dispatcher
 
 
 def _initial(x: object, name: str, t0_s: float) -> np.ndarray:
