@@ -15,7 +15,6 @@ MAX_LINES = 800
 #: until it is removed from the set.
 KNOWN_EXCEPTIONS = {
     "twistwalk/control/feasible.py",  # 897
-    "twistwalk/sim/stepper.py",  # 872
 }
 
 
