@@ -14,7 +14,6 @@ MAX_LINES = 800
 #: set, never grow it: a module here that falls under the limit fails the test below
 #: until it is removed from the set.
 KNOWN_EXCEPTIONS = {
-    "twistwalk/control/feasible.py",  # 897
     "twistwalk/pipeline/report.py",  # 829
     "twistwalk/pipeline/scenario.py",  # 967
     "twistwalk/sim/stepper.py",  # 872
