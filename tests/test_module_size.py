@@ -13,8 +13,7 @@ MAX_LINES = 800
 #: Modules over the limit when it was set (lines then), not split yet. Shrink this
 #: set, never grow it: a module here that falls under the limit fails the test below
 #: until it is removed from the set.
-KNOWN_EXCEPTIONS = {
-}
+KNOWN_EXCEPTIONS: set[str] = set()  # every module is under the limit now
 
 
 def _line_counts() -> dict[str, int]:
