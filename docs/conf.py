@@ -41,7 +41,7 @@ suppress_warnings = ["myst.header"]
 
 html_theme = "pydata_sphinx_theme"
 html_title = "twistwalk"
-html_theme_options = {"navigation_depth": 3, "show_toc_level": 2}
+html_theme_options = {"navigation_depth": 3, "show_toc_level": 2, "header_links_before_dropdown": 4}
 
 
 def _copy_notebooks() -> None:
