@@ -265,11 +265,15 @@ def _figure_jobs(result: ScenarioResult, out: Path) -> list[tuple[str, Any, Path
 _JOBS: list[tuple[str, Any, Path, dict]] = []
 
 
-def _draw_job(i: int) -> Path:
+def _draw(job: tuple[str, Any, Path, dict]) -> Path:
     from twistwalk.viz.plots import FIGURES
 
-    name, run, path, kwargs = _JOBS[i]
+    name, run, path, kwargs = job
     return _atomic_figure(path, lambda p: FIGURES[name](run, p, **kwargs))
+
+
+def _draw_job(i: int) -> Path:
+    return _draw(_JOBS[i])
 
 
 def _draw_figures(jobs: list[tuple[str, Any, Path, dict]]) -> list[Path]:
@@ -284,8 +288,7 @@ def _draw_figures(jobs: list[tuple[str, Any, Path, dict]]) -> list[Path]:
 
     workers = min(len(jobs), os.cpu_count() or 1)
     if workers < 2 or "fork" not in mp.get_all_start_methods():
-        return [_atomic_figure(p, lambda q, n=n, r=r, k=k: _plot(n)(r, q, **k))
-                for n, r, p, k in jobs]  # fmt: skip
+        return [_draw(job) for job in jobs]
     global _JOBS
     _JOBS = jobs
     try:
@@ -293,12 +296,6 @@ def _draw_figures(jobs: list[tuple[str, Any, Path, dict]]) -> list[Path]:
             return pool.map(_draw_job, range(len(jobs)), chunksize=1)
     finally:
         _JOBS = []
-
-
-def _plot(name: str) -> Callable[..., Any]:
-    from twistwalk.viz.plots import FIGURES
-
-    return FIGURES[name]
 
 
 def _write_figures(result: ScenarioResult, out: Path) -> dict[str, Path]:

@@ -410,7 +410,7 @@ class _MujocoRun:
         det = sim.fall_detector
         self.thresholds = det.thresholds() if det is not None else None
         self.user_check = det.check if det is not None else None
-        self.fell, self.fall_reason, self.fall_time, self.fall_k = False, "", math.nan, -1
+        self.fell, self.fall_reason, self.fall_time = False, "", math.nan
         self.post_steps = 0
         self.zero_tau = np.zeros(NJ)
         self.force_local = np.zeros(6)
@@ -429,7 +429,6 @@ class _MujocoRun:
             self._observe(k, t)
             if not self.fell and self._checks(k, t):
                 stop_at = min(self.n, k + self.post_steps)
-                self.fall_k = k
             if k == self.n or (self.fell and k >= stop_at):
                 n_done = k
                 break
