@@ -5,7 +5,13 @@ Cache directory
     module is imported) sets ``NUMBA_CACHE_DIR`` to a user cache directory,
     ``$XDG_CACHE_HOME/twistwalk/numba`` (default ``~/.cache/twistwalk/numba``),
     unless the variable is already set: from a wheel install the package's
-    ``__pycache__`` may not be writable.
+    ``__pycache__`` may not be writable. It does not import numba (``twistwalk
+    optimize`` and the other commands without kernels never load it): the
+    locator and the shipped kernels below are set up by :func:`_numba_imported`,
+    run right after numba's ``numba.core.caching`` module is executed (a
+    ``sys.meta_path`` hook, :class:`_NumbaImportHook`), that is before any
+    ``cache=True`` kernel is decorated or any cache index is read; at once when
+    numba was imported before twistwalk.
 Install-independent cache files, keyed by every kernel source
     numba names a function's cache sub-directory after the absolute path of its
     source directory, so each install (each venv) would compile anew. Our
@@ -136,10 +142,13 @@ def kernel_cache_subdir() -> str:
 
 
 def configure_cache_dir() -> Path:
-    """Set ``NUMBA_CACHE_DIR`` and the portable CPU (unless set), unpack the shipped kernels.
+    """Set ``NUMBA_CACHE_DIR`` and the portable CPU (unless set); returns the cache directory.
 
-    Returns the cache directory.
+    Only environment variables: numba is not imported. The locator is registered and
+    the shipped kernels are unpacked (:func:`_numba_imported`) when numba is imported,
+    or now if it already was.
     """
+    global _cache_dir
     current = os.environ.get("NUMBA_CACHE_DIR")
     path = Path(current) if current else _user_cache_dir()
     if not current:
@@ -151,14 +160,73 @@ def configure_cache_dir() -> Path:
         from numba.core import config
 
         config.reload_config()
-    _register_locator()
-    install_shipped_cache(path)
+    _cache_dir = path
+    caching = sys.modules.get(_NUMBA_CACHING)
+    if caching is not None:  # numba is imported already
+        _numba_imported(caching)
+    elif not any(isinstance(f, _NumbaImportHook) for f in sys.meta_path):
+        sys.meta_path.insert(0, _NumbaImportHook())
     return path
 
 
-def _register_locator() -> None:
+#: The numba module whose import runs :func:`_numba_imported` (it holds the locators).
+_NUMBA_CACHING = "numba.core.caching"
+#: The cache directory of the last :func:`configure_cache_dir`.
+_cache_dir: Path | None = None
+
+
+def _numba_imported(caching: Any) -> None:
+    """Register the package's locator in numba's ``caching`` module, unpack the shipped kernels."""
+    _register_locator(caching)
+    install_shipped_cache(_user_cache_dir() if _cache_dir is None else _cache_dir)
+
+
+class _NumbaImportHook:
+    """A ``sys.meta_path`` finder: :func:`_numba_imported` right after ``numba.core.caching``.
+
+    numba's own finder finds the module; its loader's ``exec_module`` is wrapped for
+    that one execution (the wrapper is removed after it), and the hook leaves
+    ``sys.meta_path``. Nothing else is imported through it.
+    """
+
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
+        if fullname != _NUMBA_CACHING:
+            return None
+        for finder in list(sys.meta_path):
+            find = getattr(finder, "find_spec", None)
+            if finder is self or find is None:
+                continue
+            spec = find(fullname, path, target)
+            if spec is not None:
+                break
+        else:
+            return None
+        loader = spec.loader
+        if loader is None or not hasattr(loader, "exec_module"):
+            return spec
+        exec_module = loader.exec_module
+
+        def exec_then_register(module: Any) -> None:
+            try:
+                exec_module(module)
+            finally:
+                loader.__dict__.pop("exec_module", None)
+                if self in sys.meta_path:
+                    sys.meta_path.remove(self)
+            _numba_imported(module)
+
+        try:
+            loader.exec_module = exec_then_register  # this loader instance only
+        except AttributeError:  # a loader without an instance dict: numba's own locators
+            return None
+        return spec
+
+
+def _register_locator(caching: Any = None) -> None:
+    """Put :class:`PackageLocator` first in numba's locators (``caching``: numba's module)."""
     try:
-        from numba.core import caching
+        if caching is None:
+            from numba.core import caching
 
         UserProvidedCacheLocator = caching.UserProvidedCacheLocator
         impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # numba >= 0.61 / older
