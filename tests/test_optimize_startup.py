@@ -1,0 +1,171 @@
+"""``twistwalk optimize`` imports what it needs: no numba (issue 21, point 3).
+
+The command solves the gait with CasADi/IPOPT and verifies it with Pinocchio
+(:meth:`twistwalk.gaitopt.Reference.verify`, which stays): neither needs the
+numba kernels of the simulator and the controller, so neither ``import
+twistwalk`` nor the optimize path may load numba (about 0.5 s), nor the
+closed-loop packages that import it (``twistwalk.pipeline``, ``twistwalk.control``,
+``twistwalk.sim``). Each check runs in a fresh interpreter: this test process
+has imported them all already.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: What the optimize path must not load.
+HEAVY = ("numba", "twistwalk.pipeline", "twistwalk.control", "twistwalk.sim")
+
+
+def _run(code: str, tmp_path: Path) -> dict:
+    """Run ``code`` in a fresh interpreter of this checkout; return its last line's JSON."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+_LOADED = f"""
+import json, sys
+print(json.dumps({{m: m in sys.modules for m in {HEAVY!r} + ("pinocchio", "casadi")}}))
+"""
+
+
+def test_import_twistwalk_and_the_cli_load_no_numba(tmp_path):
+    loaded = _run("import twistwalk, twistwalk.cli\n" + _LOADED, tmp_path)
+    assert not any(loaded.values()), loaded
+
+
+def test_the_optimize_path_loads_no_numba(tmp_path):
+    """Everything ``optimize`` imports, its verification (Pinocchio) and output included.
+
+    The command's own module and flags, then what it runs: the options, the
+    problem and its guess, the bundled reference verified against the Pinocchio
+    model, described and saved (no solve: the next test runs the whole command).
+    """
+    code = f"""
+import sys
+from twistwalk.cli import build_parser
+from twistwalk.cli.optimize import _check_output_file, _optimize_options
+args = build_parser("optimize").parse_args(["optimize", "--out", "ref.npz", "--intervals", "10"])
+options = _optimize_options(args)
+_check_output_file("ref.npz")
+from twistwalk.gaitopt import GaitProblem, load_default_reference
+from twistwalk.model import load_biped
+biped = load_biped()
+ref = load_default_reference()
+assert ref.verify(biped).passed()
+ref.describe(biped)
+ref.save("ref.npz")
+assert "twistwalk.cli.simulate" not in sys.modules
+{_LOADED}"""
+    loaded = _run(code, tmp_path)
+    assert loaded.pop("pinocchio") and loaded.pop("casadi"), "the path was not exercised"
+    assert not any(loaded.values()), loaded
+
+
+@pytest.mark.slow
+def test_the_whole_optimize_command_loads_no_numba(tmp_path):
+    code = f"""
+import sys
+from twistwalk.cli import main
+rc = main(["optimize", "--intervals", "10", "--out", "ref.npz", "--quiet"])
+assert rc == 0, rc
+{_LOADED}"""
+    loaded = _run(code, tmp_path)
+    assert (tmp_path / "ref.npz").exists()
+    assert loaded.pop("pinocchio") and loaded.pop("casadi")
+    assert not any(loaded.values()), loaded
+
+
+def test_numba_import_registers_the_package_locator(tmp_path):
+    """The cache locator and the shipped kernels wait for numba's import, then are set up."""
+    code = """
+import json, os, sys
+import twistwalk
+from twistwalk import _numba_cache as nc
+before = "numba" in sys.modules
+hooked = any(isinstance(f, nc._NumbaImportHook) for f in sys.meta_path)
+from numba.core import caching, config
+locators = [getattr(c, "_twistwalk", False) for c in caching.CacheImpl._locator_classes]
+print(json.dumps({
+    "numba_before": before, "hooked": hooked, "first_is_ours": locators[0],
+    "ours": sum(locators),
+    "hook_left": any(isinstance(f, nc._NumbaImportHook) for f in sys.meta_path),
+    "loader_restored": "exec_module" not in vars(caching.__loader__),
+    "cache_dir": config.CACHE_DIR, "cpu": config.CPU_NAME,
+}))
+"""
+    got = _run(code, tmp_path)
+    assert not got["numba_before"] and got["hooked"]
+    assert got["first_is_ours"] and got["ours"] == 1
+    assert not got["hook_left"] and got["loader_restored"]
+    assert got["cache_dir"] == os.environ.get("NUMBA_CACHE_DIR", got["cache_dir"])
+    if "NUMBA_CPU_NAME" not in os.environ:
+        assert got["cpu"] == "generic"
+
+
+def test_each_command_alone_parses_and_helps_as_in_the_full_parser():
+    import argparse
+
+    from twistwalk.cli import COMMANDS, build_parser
+
+    def subparsers(parser):
+        action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        return action.choices
+
+    full = subparsers(build_parser())
+    assert tuple(full) == COMMANDS
+    for name in COMMANDS:
+        alone = subparsers(build_parser(name))
+        assert tuple(alone) == COMMANDS
+        assert alone[name].format_help() == full[name].format_help()
+        assert alone[name].format_usage() == full[name].format_usage()
+
+
+@pytest.mark.parametrize("case", ["directory", "parent-is-a-file", "read-only", "new-dirs", "ok"])
+def test_the_output_check_of_optimize_is_the_pipelines(case, tmp_path, monkeypatch):
+    """``optimize``'s own copy of the check (no pipeline import) says what the pipeline's says."""
+    import tempfile
+
+    from twistwalk.cli.optimize import _check_output_file
+    from twistwalk.pipeline.outputs import check_output_file
+
+    path = tmp_path / "ref.npz"
+    if case == "directory":
+        path.mkdir()
+    elif case == "parent-is-a-file":
+        (tmp_path / "f").write_text("x")
+        path = tmp_path / "f" / "ref.npz"
+    elif case == "read-only":
+
+        def refuse(*args, **kwargs):
+            raise OSError(30, "Read-only file system")
+
+        monkeypatch.setattr(tempfile, "TemporaryFile", refuse)
+    elif case == "new-dirs":
+        path = tmp_path / "a" / "b" / "ref.npz"
+
+    def outcome(check):
+        try:
+            check(path)
+        except Exception as exc:  # noqa: BLE001 -- compared below
+            return str(exc)
+        return None
+
+    ours, theirs = outcome(_check_output_file), outcome(check_output_file)
+    assert ours == theirs
+    assert (ours is None) == (case in ("new-dirs", "ok"))
