@@ -1,12 +1,14 @@
 """Gait optimisation benchmark: the whole ``twistwalk optimize`` process next to Drake's.
 
-Run: python benchmarks/bench_gaitopt.py [--quick] [--json FILE] [--drake-python PY | --no-drake]
+Run: python benchmarks/bench_gaitopt.py [--quick | --whole-only] [--repeats K] [--json FILE]
+[--drake-python PY | --no-drake]
 
 * **whole process**, start to file written: ``twistwalk optimize --intervals N``
   as a subprocess (``python -m twistwalk.cli``), N = 20 and 40, with a cold cache
   (a fresh ``TWISTWALK_CACHE_DIR``: model, block functions and their
-  compilation built from scratch) and a warm one (median of 3), with the
-  build/solve split the command reports and its CPU time;
+  compilation built from scratch) and a warm one (median of ``--repeats``, 3 by
+  default, with the spread of the warm runs), with the build/solve split the
+  command reports and its CPU time;
 * **Drake** in the same run: ``benchmarks/drake_gait.py`` (pydrake in a separate
   venv, installed on first use; see that file for what it solves) on the same
   problem from the same initial guess (written to a file by
@@ -24,8 +26,9 @@ Run: python benchmarks/bench_gaitopt.py [--quick] [--json FILE] [--drake-python 
 * an infeasible request (``--torque-limit 1``): time, IPOPT's status, the group named;
 * convergence in N, robustness to 10 perturbed guesses, the gait at the defaults.
 
-Each target of issue 14 is printed next to its figure. The machine is shared:
-the load average is printed with the figures, and CPU times next to wall times.
+Each target of issues 14 and 21 is printed next to its figure (``--whole-only``: the
+whole-process runs and the two Drake peers only). The machine is shared: the load
+average is printed with the figures, and CPU times next to wall times.
 """
 
 import argparse
@@ -111,7 +114,9 @@ def whole_process(sizes, repeats: int) -> dict:
             cold = run_optimize(n, cache)
             warm = [run_optimize(n, cache) for _ in range(repeats)]
         best = sorted(warm, key=lambda r: r["wall_s"])[len(warm) // 2]
-        out[n] = {"cold": cold, "warm": best, "warm_walls_s": [r["wall_s"] for r in warm]}
+        walls = [r["wall_s"] for r in warm]
+        out[n] = {"cold": cold, "warm": best, "warm_walls_s": walls}
+        spread = f" [warm {min(walls):.2f}-{max(walls):.2f} s over {len(walls)}]"
         for label, r in (("cold", cold), ("warm", best)):
             print(
                 f"  {n:3d} intervals, {label} cache: {r['wall_s']:6.2f} s wall "
@@ -120,6 +125,7 @@ def whole_process(sizes, repeats: int) -> dict:
                 f"{r.get('iterations', '-')} it, J = {r.get('cost', float('nan')):.9f}, "
                 f"verify {'ok' if r.get('verify_passed') else 'FAILED'}, "
                 f"file {'written' if r['written'] else 'MISSING'}"
+                + (spread if label == "warm" else "")
             )
     return out
 
@@ -353,9 +359,33 @@ def studies(biped, out: dict) -> None:
 
 
 def targets(out: dict) -> list[tuple[str, str, bool]]:
-    """(target, figure, met) of issue 14 from the measured figures (a pure function)."""
-    wp, dr, bf = out["whole_process"], out["drake"], out["build_flat"]
+    """(target, figure, met) of issues 14 and 21 from the measured figures (a pure function)."""
+    wp, dr, bf = out["whole_process"], out["drake"], out.get("build_flat", {})
     rows = []
+    for n, limit in ((20, None), (40, 0.2)):  # issue 21: the optimize start-up
+        if n not in wp:
+            continue
+        w = wp[n]["warm"]
+        walls = wp[n]["warm_walls_s"]
+        figure = (
+            f"{w['wall_s']:.2f} s wall ({w['cpu_s']:.2f} s CPU; warm runs "
+            f"{min(walls):.2f}-{max(walls):.2f} s)"
+        )
+        if limit is None:
+            rows.append(("<= 1.5 s at 20 intervals, warm (issue 21)", figure, w["wall_s"] <= 1.5))
+            continue
+        for label, peers in (("Drake", dr), ("Drake DirectCollocation", out.get("drake_dc", {}))):
+            d = peers.get(n)
+            if d is None or d.get("source") != "this run":
+                continue
+            ratio = w["wall_s"] / d["whole_s"]
+            rows.append(
+                (
+                    f"<= 0.2x {label}'s whole process at {n} intervals, same run (issue 21)",
+                    f"{ratio:.2f}x ({figure} vs {d['whole_s']:.2f} s, {d['status']})",
+                    ratio <= limit,
+                )
+            )
     if 40 in wp and 40 in dr:
         d = dr[40]
         ratio = wp[40]["warm"]["wall_s"] / d["whole_s"]
@@ -403,14 +433,15 @@ def targets(out: dict) -> list[tuple[str, str, bool]]:
             )
         )
     ns = sorted(bf)
-    ratio = bf[ns[-1]] / bf[ns[0]]
-    rows.append(
-        (
-            f"build flat in N ({ns[0]} -> {ns[-1]} intervals, warm)",
-            f"{bf[ns[0]]:.3f} -> {bf[ns[-1]]:.3f} s ({ratio:.2f}x for {ns[-1] // ns[0]}x N)",
-            ratio < 2.0,
+    if ns:
+        ratio = bf[ns[-1]] / bf[ns[0]]
+        rows.append(
+            (
+                f"build flat in N ({ns[0]} -> {ns[-1]} intervals, warm)",
+                f"{bf[ns[0]]:.3f} -> {bf[ns[-1]]:.3f} s ({ratio:.2f}x for {ns[-1] // ns[0]}x N)",
+                ratio < 2.0,
+            )
         )
-    )
     if 20 in wp and 40 in wp:
         b20, b40 = wp[20]["cold"].get("build_time_s"), wp[40]["cold"].get("build_time_s")
         if b20 and b40:
@@ -427,6 +458,14 @@ def targets(out: dict) -> list[tuple[str, str, bool]]:
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true", help="1 warm repeat, no studies")
+    parser.add_argument(
+        "--whole-only",
+        action="store_true",
+        help="only the whole-process runs and the Drake peers (and their targets)",
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=None, help="warm runs per size (default 3; --quick 1)"
+    )
     parser.add_argument("--json", default=None, help="write the results to this file")
     parser.add_argument(
         "--drake-python",
@@ -451,7 +490,8 @@ def main():
     )
     sizes = (20, 40)
     print("\nwhole `twistwalk optimize` process (start to file written)")
-    out["whole_process"] = whole_process(sizes, 1 if args.quick else 3)
+    repeats = args.repeats or (1 if args.quick else 3)
+    out["whole_process"] = whole_process(sizes, repeats)
     print("\nDrake (Hermite-Simpson MathematicalProgram, plant in AutoDiff) + IPOPT, whole process")
     if args.no_drake:
         out["drake"] = {n: {"source": "issue 14 (not this run)", **ISSUE_DRAKE_S[n]} for n in sizes}
@@ -463,19 +503,21 @@ def main():
     )
     if not args.no_drake:
         out["drake_dc"] = drake(sizes, args.drake_python, script_name="drake_collocation.py")
-    biped = load_biped()
-    print("\nbuild time against the number of intervals")
-    out["build_flat"] = build_flat(biped, (10, 20, 40, 80))
-    print("\nexact Hessian against limited-memory (L-BFGS)")
-    out["hessian"] = hessians(biped, sizes)
-    print("\nFunction.map mode")
-    out["map_mode"] = map_modes(biped, 40)
-    print("\ninfeasible request (warm cache)")
-    out["infeasible"] = infeasible()
-    if not args.quick:
-        studies(biped, out)
+    if not args.whole_only:
+        biped = load_biped()
+        print("\nbuild time against the number of intervals")
+        out["build_flat"] = build_flat(biped, (10, 20, 40, 80))
+        print("\nexact Hessian against limited-memory (L-BFGS)")
+        out["hessian"] = hessians(biped, sizes)
+        print("\nFunction.map mode")
+        out["map_mode"] = map_modes(biped, 40)
+        print("\ninfeasible request (warm cache)")
+        out["infeasible"] = infeasible()
+        if not args.quick:
+            studies(biped, out)
     out["load_average_end"] = os.getloadavg()
-    print("\ntargets (issue 14)")
+    print(f"\nload average at the end {out['load_average_end'][0]:.1f}")
+    print("\ntargets (issues 14 and 21)")
     out["targets"] = []
     for target, figure, met in targets(out):
         out["targets"].append({"target": target, "figure": figure, "met": met})
