@@ -1,7 +1,7 @@
 """Gait optimisation benchmark: the whole ``twistwalk optimize`` process next to Drake's.
 
 Run: python benchmarks/bench_gaitopt.py [--quick | --whole-only] [--repeats K] [--json FILE]
-[--drake-python PY | --no-drake]
+[--drake-python PY | --no-drake | --collocation-only]
 
 * **whole process**, start to file written: ``twistwalk optimize --intervals N``
   as a subprocess (``python -m twistwalk.cli``), N = 20 and 40, with a cold cache
@@ -473,6 +473,12 @@ def main():
         help="python with pydrake (default: drake_gait.py finds or installs it)",
     )
     parser.add_argument("--no-drake", action="store_true", help="use issue 14's Drake figures")
+    parser.add_argument(
+        "--collocation-only",
+        action="store_true",
+        help="of the Drake peers, only DirectCollocation (drake_gait.py stops at its "
+        "iteration limit after minutes)",
+    )
     args = parser.parse_args()
     out = {
         "machine": {
@@ -492,10 +498,15 @@ def main():
     print("\nwhole `twistwalk optimize` process (start to file written)")
     repeats = args.repeats or (1 if args.quick else 3)
     out["whole_process"] = whole_process(sizes, repeats)
-    print("\nDrake (Hermite-Simpson MathematicalProgram, plant in AutoDiff) + IPOPT, whole process")
     if args.no_drake:
         out["drake"] = {n: {"source": "issue 14 (not this run)", **ISSUE_DRAKE_S[n]} for n in sizes}
+    elif args.collocation_only:
+        out["drake"] = {}
     else:
+        print(
+            "\nDrake (Hermite-Simpson MathematicalProgram, plant in AutoDiff) + IPOPT, "
+            "whole process"
+        )
         out["drake"] = drake(sizes, args.drake_python)
     print(
         "\nDrake DirectCollocation, stance foot welded (C++ dynamics) + IPOPT, whole process;"
