@@ -59,10 +59,11 @@ def test_the_optimize_path_loads_no_numba(tmp_path):
     code = f"""
 import sys
 from twistwalk.cli import build_parser
-from twistwalk.cli.optimize import _check_output_file, _optimize_options
+from twistwalk.cli.optimize import _optimize_options
+from twistwalk.output_paths import check_output_file
 args = build_parser("optimize").parse_args(["optimize", "--out", "ref.npz", "--intervals", "10"])
 options = _optimize_options(args)
-_check_output_file("ref.npz")
+check_output_file("ref.npz")
 from twistwalk.gaitopt import GaitProblem, load_default_reference
 from twistwalk.model import load_biped
 biped = load_biped()
@@ -136,36 +137,10 @@ def test_each_command_alone_parses_and_helps_as_in_the_full_parser():
         assert alone[name].format_usage() == full[name].format_usage()
 
 
-@pytest.mark.parametrize("case", ["directory", "parent-is-a-file", "read-only", "new-dirs", "ok"])
-def test_the_output_check_of_optimize_is_the_pipelines(case, tmp_path, monkeypatch):
-    """``optimize``'s own copy of the check (no pipeline import) says what the pipeline's says."""
-    import tempfile
+def test_the_pipeline_uses_the_one_output_check():
+    """One definition: the pipeline re-exports ``twistwalk.output_paths``'s check."""
+    from twistwalk import output_paths
+    from twistwalk.pipeline import outputs
 
-    from twistwalk.cli.optimize import _check_output_file
-    from twistwalk.pipeline.outputs import check_output_file
-
-    path = tmp_path / "ref.npz"
-    if case == "directory":
-        path.mkdir()
-    elif case == "parent-is-a-file":
-        (tmp_path / "f").write_text("x")
-        path = tmp_path / "f" / "ref.npz"
-    elif case == "read-only":
-
-        def refuse(*args, **kwargs):
-            raise OSError(30, "Read-only file system")
-
-        monkeypatch.setattr(tempfile, "TemporaryFile", refuse)
-    elif case == "new-dirs":
-        path = tmp_path / "a" / "b" / "ref.npz"
-
-    def outcome(check):
-        try:
-            check(path)
-        except Exception as exc:  # noqa: BLE001 -- compared below
-            return str(exc)
-        return None
-
-    ours, theirs = outcome(_check_output_file), outcome(check_output_file)
-    assert ours == theirs
-    assert (ours is None) == (case in ("new-dirs", "ok"))
+    assert outputs.check_output_file is output_paths.check_output_file
+    assert outputs.OutputDirError is output_paths.OutputDirError

@@ -137,62 +137,22 @@ def _solve_gait(args: argparse.Namespace, options: object, biped: object) -> obj
             print(file=err, flush=True)
 
 
-def _check_output_file(path: object, flag: str = "--out") -> None:
-    """Check that the file ``path`` can be written (its directory made); raise if not.
-
-    The checks and messages of :func:`twistwalk.pipeline.outputs.check_output_file`
-    (``tests/test_optimize_startup.py`` compares them), restated here: importing
-    ``twistwalk.pipeline`` imports the closed loop (the controller, the simulator and
-    numba), about 1 s that ``optimize`` does not otherwise need.
-    """
-    import os
-    import tempfile
-    from pathlib import Path
-
-    from twistwalk.errors import ParameterError
-
-    path = Path(path)
-    name = str(path)
-    if path.is_dir():
-        raise ParameterError(f"{flag} {name!r} is a directory; give a file name")
-    base = path.parent
-    while not base.exists() and base != base.parent:
-        base = base.parent
-    if not base.is_dir():
-        raise ParameterError(
-            f"{flag} {name!r} cannot be created: {str(base)!r} is a file; give another path"
-        )
-    writable = os.access(base, os.W_OK | os.X_OK)
-    if writable:  # root passes os.access on any mode; a read-only file system still refuses
-        try:
-            with tempfile.TemporaryFile(dir=base):
-                pass
-        except OSError:
-            writable = False
-    if not writable:
-        raise ParameterError(
-            f"{flag} {name!r} cannot be written: {str(base)!r} is not writable; choose a "
-            f"writable directory with {flag}"
-        )
-    if path.exists() and not os.access(path, os.W_OK) and not os.access(base, os.W_OK):
-        raise ParameterError(f"{flag} {name!r} is not writable; choose another {flag}")
-
-
 def _cmd_optimize(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
     from twistwalk.errors import InfeasibleGaitError, ParameterError
     from twistwalk.model import load_biped
+    from twistwalk.output_paths import check_output_file
 
     out = Path(args.out)
     if out.suffix != ".npz":
         raise ParameterError(f"--out {str(out)!r} must end in .npz")
     options = _optimize_options(args)
-    _check_output_file(out)
+    check_output_file(out)
     if args.plot:
         for tail in ("_joints.png", "_torques.png", "_margins.png"):
-            _check_output_file(Path(f"{out.with_suffix('')}{tail}"))
+            check_output_file(Path(f"{out.with_suffix('')}{tail}"))
     biped = load_biped()
     ref = _solve_gait(args, options, biped)
     check = ref.verify(biped)

@@ -25,7 +25,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from twistwalk.errors import ParameterError
+from twistwalk.output_paths import (
+    OutputDirError,
+    _first_existing,
+    _writable,
+    check_output_file,
+)
 
 if TYPE_CHECKING:
     from twistwalk.pipeline.scenario import ScenarioResult
@@ -42,10 +47,6 @@ __all__ = [
     "write_outputs",
     "write_runs",
 ]
-
-
-class OutputDirError(ParameterError):
-    """The output directory cannot take the results (checked before any work)."""
 
 
 #: Bytes held in memory per simulated sample and run: the run record is 1.08 kB per
@@ -108,25 +109,6 @@ def _atomic_figure(path: Path, draw: Callable[[Path], Any]) -> Path:
     return path
 
 
-def _writable(d: Path) -> bool:
-    """Whether files can be made in the directory ``d`` (permissions, read-only mounts)."""
-    if not os.access(d, os.W_OK | os.X_OK):
-        return False
-    try:  # root passes os.access on any mode; a read-only file system still refuses
-        with tempfile.TemporaryFile(dir=d):
-            pass
-    except OSError:
-        return False
-    return True
-
-
-def _first_existing(path: Path) -> Path:
-    p = path
-    while not p.exists() and p != p.parent:
-        p = p.parent
-    return p
-
-
 def _owned_files(out: Path) -> list[str] | None:
     """Return the "files" of an earlier ``out/summary.json`` (None if there is none)."""
     path = out / "summary.json"
@@ -181,26 +163,6 @@ def check_output_dir(
             f"{flag} {name!r} holds an earlier run ({earlier[0]}); pass --overwrite to "
             f"replace its files, or choose another {flag}"
         )
-
-
-def check_output_file(path: str | Path, flag: str = "--out") -> None:
-    """Check that the file ``path`` can be written (its directory made); raise if not."""
-    path = Path(path)
-    name = str(path)
-    if path.is_dir():
-        raise OutputDirError(f"{flag} {name!r} is a directory; give a file name")
-    base = _first_existing(path.parent)
-    if not base.is_dir():
-        raise OutputDirError(
-            f"{flag} {name!r} cannot be created: {str(base)!r} is a file; give another path"
-        )
-    if not _writable(base):
-        raise OutputDirError(
-            f"{flag} {name!r} cannot be written: {str(base)!r} is not writable; choose a "
-            f"writable directory with {flag}"
-        )
-    if path.exists() and not os.access(path, os.W_OK) and not os.access(base, os.W_OK):
-        raise OutputDirError(f"{flag} {name!r} is not writable; choose another {flag}")
 
 
 def remove_owned(out: str | Path, files: Sequence[str] = ()) -> list[str]:
