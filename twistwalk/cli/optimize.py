@@ -143,7 +143,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
     from twistwalk.errors import InfeasibleGaitError, ParameterError
     from twistwalk.model import load_biped
-    from twistwalk.pipeline.outputs import check_output_file
+    from twistwalk.output_paths import check_output_file
 
     out = Path(args.out)
     if out.suffix != ".npz":
