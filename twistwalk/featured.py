@@ -23,8 +23,10 @@ FEATURED: dict[str, object] = {
     "boundary_layer": 0.1,
     "contact_feasible": True,
     "authority_gains": True,
+    "authority_raise_fraction": 0.5,
     "dt_s": 2e-4,
     "dcm_barrier": True,
     "law_time_constant_s": 0.02,
+    "law_time_constant_scope": "compliant",
     "landing_pitch_max_rad": 0.05,
 }

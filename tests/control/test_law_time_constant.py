@@ -175,14 +175,33 @@ def test_compiled_equals_python_with_lambda(biped, reference, h_s, pitch):
 def test_scenario_option_reaches_the_controller(biped, reference):
     from twistwalk.pipeline.scenario import _controller as scenario_controller
 
-    opts = featured_options(law_time_constant_s=0.03)
+    opts = featured_options(law_time_constant_s=0.03, law_time_constant_scope="all")
     tuning = tune_for_scenario(biped, reference, opts)
     assert scenario_controller(biped, reference, opts, tuning).law_h_s == 0.03
     at_h = featured_options(law_time_constant_s=None)  # the law at the control period
     assert scenario_controller(biped, reference, at_h, tuning).law_h_s == 2e-4
-    assert scenario_controller(biped, reference, featured_options(), tuning).law_h_s == 0.02
+    # featured: lambda on a compliant contact only (MuJoCo), the own rigid engine at h
+    assert scenario_controller(biped, reference, featured_options(), tuning).law_h_s == 2e-4
+    soft = featured_options(engine="mujoco")
+    assert soft.law_step_s == 0.02
+    assert scenario_controller(biped, reference, soft, tuning).law_h_s == 0.02
     pitched = featured_options(landing_pitch_max_rad=0.1)
     assert scenario_controller(biped, reference, pitched, tuning).landing_pitch_max_rad == 0.1
     assert scenario_controller(biped, reference, opts, tuning).landing_pitch_max_rad == 0.05
     plain = ScenarioOptions(law="implicit", contact_feasible=True)  # not featured: today's rule
     assert scenario_controller(biped, reference, plain, tuning).landing_pitch_max_rad == 0.15
+
+
+def test_law_time_constant_scope():
+    """'all': lambda in every engine; 'compliant': only in MuJoCo; anything else refused."""
+    lam = dict(law="implicit", law_time_constant_s=0.02)
+    for engine in ("twistwalk", "mujoco"):
+        assert ScenarioOptions(**lam, engine=engine).law_step_s == 0.02
+    assert ScenarioOptions(**lam, law_time_constant_scope="compliant").law_step_s is None
+    assert ScenarioOptions(**lam, law_time_constant_scope="compliant",
+                           engine="mujoco").law_step_s == 0.02  # fmt: skip
+    assert ScenarioOptions(law="implicit", law_time_constant_scope="compliant",
+                           engine="mujoco").law_step_s is None  # fmt: skip
+    with pytest.raises(ParameterError, match="law_time_constant_scope='soft' must be one of"):
+        ScenarioOptions(**lam, law_time_constant_scope="soft")
+

@@ -135,6 +135,11 @@ def _add_simulate_controller(p: argparse.ArgumentParser) -> None:
                    "instead of --dt, which bounds its gain near the origin (1/lambda^2) so that it "
                    "does not chatter against a compliant foot; 'none': at --dt "
                    f"(default {_DEFAULTS['law_time_constant_s']} with the implicit law)")
+    p.add_argument("--law-time-constant-scope", dest="law_scope", choices=("all", "compliant"),
+                   default=_DEFAULTS["law_time_constant_scope"],
+                   help="where lambda applies: in every engine (all), or only where the contact "
+                   "is compliant (compliant: MuJoCo; the own engine's rigid contact runs the law "
+                   f"at --dt) (default {_DEFAULTS['law_time_constant_scope']})")
     p.add_argument("--landing-pitch-max-rad", dest="landing_pitch", default=None, metavar="RAD",
                    help="a swing-foot touch is the landing only when the foot is within RAD of "
                    "flat (a toe-first touch is a scuff) "
@@ -167,6 +172,11 @@ def _add_simulate_controller(p: argparse.ArgumentParser) -> None:
                       + (" (default)" if _DEFAULTS["authority_gains"] else ""))
     auth.add_argument("--no-authority-gains", dest="authority_gains", action="store_false",
                       help="the tuned gains on every joint")
+    p.add_argument("--authority-raise-fraction", dest="raise_fraction", default=None,
+                   metavar="F", help="with the authority gains, also raise the gains of every "
+                   "joint whose authority b has room (F b > mu1 + mu2) to the rules' pair of sum "
+                   "F b (within the tuning rules: the swing ankle and knee); 'none': no joint "
+                   f"raised (default {_DEFAULTS['authority_raise_fraction']})")
     bal = p.add_mutually_exclusive_group()
     bal.add_argument("--dcm-barrier", dest="dcm_barrier", action="store_true", default=None,
                      help="add the balance barrier to the projection: keep the capture point "
@@ -219,6 +229,7 @@ _SIMULATE_FLAGS = {
     "tol_q_rad": "--tol-q", "tol_v_rad_s": "--tol-v", "dcm_band_m": "--dcm-band-m",
     "dcm_rate_1_s": "--dcm-rate", "mj_timeconst_s": "--mj-timeconst-s",
     "law_time_constant_s": "--law-time-constant-s",
+    "authority_raise_fraction": "--authority-raise-fraction",
     "landing_pitch_max_rad": "--landing-pitch-max-rad",
     "mj_dampratio": "--mj-dampratio", "mj_sphere_radius_m": "--mj-sphere-radius-m",
     "mj_start_depth_m": "--mj-start-depth-m",
@@ -239,7 +250,25 @@ def _law_timing(args: argparse.Namespace) -> dict[str, object]:
         lam = _number("--law-time-constant-s", text)
     pitch = (_DEFAULTS["landing_pitch_max_rad"] if args.landing_pitch is None
              else _number("--landing-pitch-max-rad", args.landing_pitch))  # fmt: skip
-    return {"law_time_constant_s": lam, "landing_pitch_max_rad": pitch}
+    return {"law_time_constant_s": lam, "law_time_constant_scope": args.law_scope,
+            "landing_pitch_max_rad": pitch}
+
+
+def _raise_fraction(args: argparse.Namespace) -> float | None:
+    """The authority raise fraction (the featured one with the authority gains; 'none': off)."""
+    from twistwalk.errors import ParameterError
+
+    text = args.raise_fraction
+    if text is None:
+        return _DEFAULTS["authority_raise_fraction"] if args.authority_gains else None
+    if str(text).strip().lower() == "none":
+        return None
+    if not args.authority_gains:
+        raise ParameterError(
+            "--authority-raise-fraction needs the authority gains; leave out "
+            "--no-authority-gains, or --authority-raise-fraction"
+        )
+    return _number("--authority-raise-fraction", text)
 
 
 def _barrier_wanted(args: argparse.Namespace) -> bool:
@@ -301,6 +330,7 @@ def _simulate_options(args: argparse.Namespace) -> object:
             law=args.law,
             contact_feasible=args.contact_feasible,
             authority_gains=args.authority_gains,
+            authority_raise_fraction=_raise_fraction(args),
             zmp_margin_m=_number("--zmp-margin-m", args.zmp_margin),
             initial_error_rad=_number("--initial-error", args.initial_error),
             tol_q_rad=_number("--tol-q", args.tol_q),

@@ -10,6 +10,7 @@ gains fitted to the authority). Re-exported by :mod:`twistwalk.pipeline.scenario
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -26,7 +27,9 @@ if TYPE_CHECKING:
 __all__ = [
     "AUTHORITY_GAINS_JOINTS",
     "AUTHORITY_GAINS_NOTE",
+    "AUTHORITY_RAISE_NOTE",
     "authority_adapted_gains",
+    "authority_raised_gains",
     "authority_report",
     "contact_limits",
     "feasible_settling_times",
@@ -39,6 +42,11 @@ AUTHORITY_GAINS_NOTE = (
     "b_i / 2 < N: they are outside the tuning rules, so their settling is measured, not certified"
 )
 
+#: Added to the note when joints were raised (:func:`authority_raised_gains`).
+AUTHORITY_RAISE_NOTE = (
+    "; the raised joints' pairs are the rules' pairs of the larger sum mu1 + mu2 = f b_i: "
+    "within the tuning rules"
+)
 
 #: The joints (stance order) that :func:`authority_adapted_gains` may adapt by default:
 #: the stance ankle only. Measured (docs/walking-laws.md, 8 pushed steps): adapting every
@@ -96,20 +104,99 @@ def authority_adapted_gains(
     return 0.5 * (total - d), 0.5 * (total + d), tuple(int(i) for i in np.flatnonzero(adapted))
 
 
-def with_authority_gains(tuning: dict[str, Any], authority_rad_s2: Any) -> dict[str, Any]:
+def authority_raised_gains(
+    mu1: Any,
+    mu2: Any,
+    authority_rad_s2: Any,
+    fraction: float,
+    mu2_of_mu1: Callable[[float], float],
+    skip: tuple[int, ...] = (),
+) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+    """Per-joint twisting gains raised, within the tuning rules, on joints with spare authority.
+
+    The rule: on every joint i (not in ``skip``) whose authority b_i is finite and
+    ``fraction * b_i`` exceeds its sum S_i = μ1_i + μ2_i, the pair is replaced by
+    the rules' pair of sum ``fraction * b_i``: μ1 solves μ1 + μ2(μ1) = fraction b_i
+    with μ2(μ1) = ``mu2_of_mu1(μ1)`` (the rules' μ2 at that μ1, which keeps every
+    rule), by bisection. Reason: the law's levels ±S_i bound how fast a joint
+    removes a velocity error (|e2| / S_i); the swing ankle's authority is some 50
+    times its rules' sum, and a torque error of a few N m on its light foot (the
+    pre-feedback's coupling terms at a landing) gives it rates of 10-30 rad/s that
+    the rules' gains take 0.3 s to remove (docs/transfer.md). ``fraction = 1/2``
+    mirrors the lowering rule's D_i = b_i / 2.
+
+    Parameters
+    ----------
+    mu1, mu2 : array_like
+        The per-joint gains (rad/s²), stance order.
+    authority_rad_s2 : array_like
+        b_i per joint (rad/s², inf: unlimited, never raised).
+    fraction : float
+        f in (0, 1]: the raised pair's sum is f b_i.
+    mu2_of_mu1 : callable
+        The rules' μ2 for a given μ1 (e.g. ``tune_twisting(N, r0, T, mu1=m).mu2``).
+    skip : tuple of int
+        Joints never raised (the ones lowered by :func:`authority_adapted_gains`).
+
+    Returns
+    -------
+    mu1, mu2 : numpy.ndarray
+        The per-joint gains.
+    raised : tuple of int
+        The indices of the raised joints.
+    """
+    m1 = np.array(mu1, dtype=float)
+    m2 = np.array(mu2, dtype=float)
+    b = np.asarray(authority_rad_s2, dtype=float)
+    if not (isinstance(fraction, (int, float)) and 0.0 < fraction <= 1.0):
+        raise ParameterError(f"authority raise fraction={fraction!r} must be in (0, 1]")
+    if b.shape != m1.shape or m2.shape != m1.shape:
+        raise ParameterError(f"authority_rad_s2 has shape {b.shape}, the gains {m1.shape}")
+    raised = []
+    for i in range(b.size):
+        target = fraction * b[i]
+        if i in skip or not math.isfinite(target) or target <= m1[i] + m2[i]:
+            continue
+        lo, hi = m1[i], target
+        for _ in range(100):  # mu1 + mu2(mu1) grows with mu1
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if mid + mu2_of_mu1(mid) < target else (lo, mid)
+        m1[i], m2[i] = lo, mu2_of_mu1(lo)
+        raised.append(i)
+    return m1, m2, tuple(raised)
+
+
+def with_authority_gains(
+    tuning: dict[str, Any],
+    authority_rad_s2: Any,
+    raise_fraction: float | None = None,
+    mu2_of_mu1: Callable[[float], float] | None = None,
+) -> dict[str, Any]:
     """Return a copy of a :func:`tune_for_scenario` result with the adapted per-joint gains.
 
     Adds ``mu1_per_joint``, ``mu2_per_joint`` (lists, stance order),
-    ``adapted_joints`` (joint names) and ``gains_note``
-    (:data:`AUTHORITY_GAINS_NOTE`); ``mu1``, ``mu2`` stay the rules' values.
+    ``adapted_joints`` (joint names, lowered: outside the rules), ``raised_joints``
+    (joint names raised by :func:`authority_raised_gains` with ``raise_fraction``
+    and ``mu2_of_mu1``: within the rules; empty without a fraction) and
+    ``gains_note`` (:data:`AUTHORITY_GAINS_NOTE`); ``mu1``, ``mu2`` stay the rules'
+    values.
     """
     m1, m2, idx = authority_adapted_gains(tuning["mu1"], tuning["mu2"], authority_rad_s2)
+    up: tuple[int, ...] = ()
+    if raise_fraction is not None:
+        if mu2_of_mu1 is None:
+            raise ParameterError("with_authority_gains: raise_fraction needs mu2_of_mu1")
+        m1, m2, up = authority_raised_gains(
+            m1, m2, authority_rad_s2, raise_fraction, mu2_of_mu1, skip=idx
+        )
     return {
         **tuning,
         "mu1_per_joint": [float(x) for x in m1],
         "mu2_per_joint": [float(x) for x in m2],
         "adapted_joints": [STANCE_JOINTS[i] for i in idx],
-        "gains_note": AUTHORITY_GAINS_NOTE,
+        "raised_joints": [STANCE_JOINTS[i] for i in up],
+        "raise_fraction": raise_fraction,
+        "gains_note": AUTHORITY_GAINS_NOTE + (AUTHORITY_RAISE_NOTE if up else ""),
     }
 
 

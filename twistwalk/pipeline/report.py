@@ -128,6 +128,8 @@ def _controller_entry(options: ScenarioOptions) -> dict[str, Any]:
         "dcm_band_m": options.dcm_band_m if options.dcm_barrier else None,
         "dcm_rate_1_s": options.dcm_rate_1_s if options.dcm_barrier else None,
         "law_time_constant_s": options.law_time_constant_s,
+        "law_time_constant_scope": options.law_time_constant_scope,
+        "law_step_s": options.law_step_s,
         "landing_pitch_max_rad": options.landing_pitch_max_rad,
     }
 
@@ -265,6 +267,8 @@ def _gains_entry(tuning: dict[str, Any]) -> dict[str, Any]:
         out["mu1_per_joint"] = list(tuning["mu1_per_joint"])
         out["mu2_per_joint"] = list(tuning["mu2_per_joint"])
         out["adapted_joints"] = list(tuning["adapted_joints"])
+        out["raised_joints"] = list(tuning.get("raised_joints", []))
+        out["raise_fraction"] = tuning.get("raise_fraction")
         out["note"] = tuning["gains_note"]
     return out
 
@@ -649,11 +653,14 @@ def _adapted_gain_lines(gains: dict[str, Any]) -> list[str]:
     if "mu1_per_joint" not in gains:
         return []
     adapted = gains["adapted_joints"]
+    raised = gains.get("raised_joints") or []
     return [
         f"per-joint gains mu1: {_num_list(gains['mu1_per_joint'])}; mu2: "
         f"{_num_list(gains['mu2_per_joint'])}",
         f"adapted to the authority: {', '.join(adapted) if adapted else 'none'}"
-        + (" (outside the tuning rules: measured, not certified)" if adapted else ""),
+        + (" (outside the tuning rules: measured, not certified)" if adapted else "")
+        + (f"; raised to its room: {', '.join(raised)} (the rules' pair of sum b_i x "
+           f"{gains['raise_fraction']:g}: within the tuning rules)" if raised else ""),
     ]
 
 

@@ -45,6 +45,7 @@ from twistwalk.pipeline.authority import (
     AUTHORITY_GAINS_JOINTS,
     AUTHORITY_GAINS_NOTE,
     authority_adapted_gains,
+    authority_raised_gains,
     authority_report,
     contact_limits,
     feasible_settling_times,
@@ -58,6 +59,7 @@ from twistwalk.pipeline.report import (
     verdict,
 )
 from twistwalk.pipeline.simulation import (
+    COMPLIANT_ENGINES,
     ENGINES,
     POST_FALL_S,
     _end_of_walk,
@@ -72,8 +74,13 @@ from twistwalk.sim.parasitic import ParasiticLoop, ParasiticOptions, delay_steps
 from twistwalk.sim.result import SimResult
 from twistwalk.sim.stepper import DEFAULT_DT_S, DEFAULT_FRICTION, ExternalForce
 
+#: Where the implicit law's step λ applies (:attr:`ScenarioOptions.law_time_constant_scope`).
+LAW_TIME_CONSTANT_SCOPES: tuple[str, ...] = ("all", "compliant")
+
 __all__ = [
+    "COMPLIANT_ENGINES",
     "ENGINES",
+    "LAW_TIME_CONSTANT_SCOPES",
     "AUTHORITY_GAINS_JOINTS",
     "AUTHORITY_GAINS_NOTE",
     "DEFAULT_R0",
@@ -82,6 +89,7 @@ __all__ = [
     "ScenarioOptions",
     "ScenarioResult",
     "authority_adapted_gains",
+    "authority_raised_gains",
     "authority_report",
     "build_controller",
     "make_simulator",
@@ -156,6 +164,11 @@ class ScenarioOptions:
         b is below μ2 − μ1, keep the sum S = μ1 + μ2 and set the difference to
         D = b / 2. That joint leaves the tuning rules (measured, not
         certified). Default False (the paper's gains on every joint).
+    authority_raise_fraction : float or None
+        With ``authority_gains``: also raise the gains of every joint whose
+        authority b_i has room, ``f b_i > μ1 + μ2`` (f = this value, in (0, 1]),
+        to the rules' pair of sum f b_i (:func:`authority_raised_gains`: within
+        the tuning rules). None (default): no joint raised.
     tol_q_rad, tol_v_rad_s : float
         Tolerances of the tolerance settling (:mod:`twistwalk.control.metrics`):
         ``|e1_i| <= tol_q_rad`` and ``|e2_i| <= tol_v_rad_s`` until the next impact.
@@ -172,6 +185,14 @@ class ScenarioOptions:
         λ (s) of the implicit law (``WalkingController(law_time_constant_s=...)``):
         the law is solved at step λ instead of h = ``dt_s``, which bounds its gain
         near the origin (docs/transfer.md). ``None`` (default): at step h.
+    law_time_constant_scope : {'all', 'compliant'}
+        Where λ applies. ``'all'`` (default): in every engine. ``'compliant'``:
+        only where the contact is compliant (an engine of
+        :data:`~twistwalk.pipeline.simulation.COMPLIANT_ENGINES`, whose contact has
+        a time constant: MuJoCo); on the own engine's rigid contact the law runs at
+        h. λ bounds the loop's bandwidth below what a contact with a time constant
+        can follow; a rigid contact has no such lag (docs/transfer.md).
+        :attr:`law_step_s` is the λ used.
     landing_pitch_max_rad : float
         Largest |pitch| of a swing-foot touch that counts as the landing
         (``WalkingController(landing_pitch_max_rad=...)``; default 0.15 rad).
@@ -216,10 +237,12 @@ class ScenarioOptions:
     initial_error_rad: float = 0.0
     seed: int = 0
     authority_gains: bool = False
+    authority_raise_fraction: float | None = None
     dcm_barrier: bool = False
     dcm_band_m: float = DEFAULT_DCM_BAND_M
     dcm_rate_1_s: float = DEFAULT_DCM_RATE_1_S
     law_time_constant_s: float | None = None
+    law_time_constant_scope: str = "all"
     landing_pitch_max_rad: float = DEFAULT_LANDING_PITCH_MAX_RAD
     engine: str = "twistwalk"
     mj_timeconst_s: float = 0.02
@@ -235,6 +258,13 @@ class ScenarioOptions:
     angle_noise_rad: float = 0.0
     quantisation_rad: float = 0.0
     parasitic_seed: int = 0
+
+    @property
+    def law_step_s(self) -> float | None:
+        """The implicit law's step λ used in this scenario's engine (None: at h = ``dt_s``)."""
+        if self.law_time_constant_scope == "compliant" and self.engine not in COMPLIANT_ENGINES:
+            return None
+        return self.law_time_constant_s
 
     @property
     def parasitic(self) -> ParasiticOptions:
@@ -284,6 +314,20 @@ class ScenarioOptions:
                     f"law_time_constant_s={lam!r} is the implicit law's step: it needs "
                     f"law='implicit' (law={self.law!r})"
                 )
+        f = self.authority_raise_fraction
+        if f is not None:
+            if isinstance(f, bool) or not (isinstance(f, (int, float)) and 0.0 < f <= 1.0):
+                raise ParameterError(f"authority_raise_fraction={f!r} must be in (0, 1] or None")
+            if not self.authority_gains:
+                raise ParameterError(
+                    f"authority_raise_fraction={f!r} needs authority_gains=True (the gains are "
+                    "fitted to the foot's authority)"
+                )
+        if self.law_time_constant_scope not in LAW_TIME_CONSTANT_SCOPES:
+            raise ParameterError(
+                f"law_time_constant_scope={self.law_time_constant_scope!r} must be one of "
+                f"{list(LAW_TIME_CONSTANT_SCOPES)}"
+            )
         pitch = self.landing_pitch_max_rad
         if not (math.isfinite(pitch) and 0.0 < pitch <= 0.5):
             raise ParameterError(f"landing_pitch_max_rad={pitch!r} must be in (0, 0.5] rad")
@@ -493,7 +537,7 @@ def _controller(
         biped, reference, tuning.get("mu1_per_joint", tuning["mu1"]),
         tuning.get("mu2_per_joint", tuning["mu2"]), options.boundary_layer,
         stance=reference.stance, law=options.law, control_period_s=options.dt_s,
-        law_time_constant_s=options.law_time_constant_s,
+        law_time_constant_s=options.law_step_s,
         landing_pitch_max_rad=options.landing_pitch_max_rad,
         projector=FeasibleProjector(biped, contact_limits(options))
         if options.contact_feasible else None, dcm_barrier=dcm_barrier(biped, reference, options),
@@ -556,8 +600,18 @@ def _scenario_tuning(
     if options.authority_gains:
         if auth is None:
             auth = authority_report(biped, reference, options, tuning, feasible=feasible_settling)
-        tuning = with_authority_gains(tuning, auth["authority"]["per_joint_rad_s2"])
+        tuning = with_authority_gains(
+            tuning, auth["authority"]["per_joint_rad_s2"], options.authority_raise_fraction,
+            _rules_mu2(tuning["N"], options),
+        )
     return tuning, auth
+
+
+def _rules_mu2(N: float, options: ScenarioOptions) -> Any:
+    """The tuning rules' μ2 at a given μ1 (N, r0 and T^d of the scenario)."""
+    return lambda mu1: float(
+        tune_twisting(N, options.r0, options.settling_time_s, mu1=mu1).mu2
+    )
 
 
 def dcm_barrier(biped: Biped, reference: Reference, options: ScenarioOptions) -> DcmBarrier | None:

@@ -24,10 +24,13 @@ if TYPE_CHECKING:
     from twistwalk.sim.events import FallDetector
     from twistwalk.sim.result import SimResult
 
-__all__ = ["ENGINES", "POST_FALL_S", "make_simulator", "mujoco_options"]
+__all__ = ["COMPLIANT_ENGINES", "ENGINES", "POST_FALL_S", "make_simulator", "mujoco_options"]
 
 #: The simulation engines of :attr:`ScenarioOptions.engine`: the own simulator, MuJoCo.
 ENGINES: tuple[str, ...] = ("twistwalk", "mujoco")
+#: The engines whose contact is compliant (it has a time constant: MuJoCo's ``solref``);
+#: the own engine's contact is rigid (complementarity, solved by PGS).
+COMPLIANT_ENGINES: frozenset[str] = frozenset({"mujoco"})
 
 
 class _Progress:
