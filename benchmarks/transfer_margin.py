@@ -6,7 +6,8 @@ featured h and at h = 1e-3 s, default contact), the paper's scenario (8 steps, t
 scaled by 0.8 and 1.2: the balance barrier's band and rate, the ZMP margin, the
 gains (mu1 and mu2 of the tuning rules, both scaled; the stance ankle then adapted
 to the authority as usual) and, when the featured controller has one, the implicit
-law's time constant. Printed: a table, walked or fell (time, reason), per cell.
+law's time constant (where the engine uses it) and the fraction of the authority the
+raised gains take. Printed: a table, walked or fell (time, reason), per cell.
 
 Exit code: 0 when every run walks, 1 otherwise.
 
@@ -32,10 +33,12 @@ CELLS = {
 
 
 def parameters(base) -> list[str]:
-    """The featured parameters that are varied (the law's time constant if it has one)."""
+    """The featured parameters that are varied (lambda where used, the raise fraction if set)."""
     names = ["dcm_band_m", "dcm_rate_1_s", "zmp_margin_m", "gains"]
-    if getattr(base, "law_time_constant_s", None):
+    if getattr(base, "law_step_s", None):  # lambda used in this engine
         names.append("law_time_constant_s")
+    if getattr(base, "authority_raise_fraction", None):
+        names.append("authority_raise_fraction")
     return names
 
 
@@ -69,19 +72,23 @@ def main() -> int:
         return 2
     biped, ref = load_biped(), load_default_reference()
     factors = (1.0 - args.scale, 1.0 + args.scale)
+    bases = {cell: featured_options(**CELLS[cell]) for cell in cells}
+    names = list(dict.fromkeys(n for b in bases.values() for n in parameters(b)))
     rows, all_walk = [], True
-    for cell in cells:
-        base = featured_options(**CELLS[cell])
+    for cell, base in bases.items():
         nominal = outcome(run_scenario(biped, ref, base))
         all_walk &= nominal.startswith("walks")
         row = [cell, f"{base.dt_s:g}", nominal]
-        for name in parameters(base):
+        used = parameters(base)
+        for name in names:
             for f in factors:
+                if name not in used:  # e.g. lambda in the rigid engine (not used there)
+                    row.append("-")
+                    continue
                 o = outcome(run_scenario(biped, ref, varied(base, name, f, biped, ref)))
                 all_walk &= o.startswith("walks")
                 row.append(o)
         rows.append(row)
-    names = parameters(featured_options())
     head = ["cell", "h (s)", "featured"] + [f"{n} x{f:g}" for n in names for f in factors]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))

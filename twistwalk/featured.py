@@ -8,10 +8,16 @@ barrier (capture point kept within 2 cm of the reference's) makes it walk from a
 initial error (measured: docs/walking-laws.md); the implicit law solved at a step
 λ = 20 ms instead of h (a bounded gain near the origin, no chattering against a
 compliant foot) and landings counted only within 0.05 rad of flat make the walk
-transfer to MuJoCo's soft contacts (measured: docs/transfer.md). ``ScenarioOptions()`` keeps the
-paper's controller (boundary layer 0.1, no projection, the rules' gains, h = 1e-3 s)
-as its default. This module imports nothing, so that the command line can read it
-without loading the toolkit.
+transfer to MuJoCo's soft contacts (measured: docs/transfer.md); λ applies where the
+contact is compliant (MuJoCo), the own engine's rigid contact keeps the law at h (its
+settling to the tolerance after every impact stays 0.27 s); the gains of the joints whose
+acceleration authority has room (the swing ankle: 50 times the rules' μ1 + μ2) are raised
+within the tuning rules to a sum of 0.1 b_i, so that a velocity error kicked into the
+light foot at a landing is removed five times faster: with it the walk survives delay,
+actuator lag and rate noise in both engines (docs/transfer.md, "Parasitic dynamics").
+``ScenarioOptions()`` keeps the paper's controller (boundary layer 0.1, no projection,
+the rules' gains, h = 1e-3 s) as its default. This module imports nothing, so that the
+command line can read it without loading the toolkit.
 """
 
 __all__ = ["FEATURED"]
@@ -23,7 +29,7 @@ FEATURED: dict[str, object] = {
     "boundary_layer": 0.1,
     "contact_feasible": True,
     "authority_gains": True,
-    "authority_raise_fraction": 0.5,
+    "authority_raise_fraction": 0.1,
     "dt_s": 2e-4,
     "dcm_barrier": True,
     "law_time_constant_s": 0.02,

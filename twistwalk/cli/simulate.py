@@ -175,7 +175,7 @@ def _add_simulate_controller(p: argparse.ArgumentParser) -> None:
     p.add_argument("--authority-raise-fraction", dest="raise_fraction", default=None,
                    metavar="F", help="with the authority gains, also raise the gains of every "
                    "joint whose authority b has room (F b > mu1 + mu2) to the rules' pair of sum "
-                   "F b (within the tuning rules: the swing ankle and knee); 'none': no joint "
+                   "F b (within the tuning rules); 'none': no joint "
                    f"raised (default {_DEFAULTS['authority_raise_fraction']})")
     bal = p.add_mutually_exclusive_group()
     bal.add_argument("--dcm-barrier", dest="dcm_barrier", action="store_true", default=None,
@@ -255,7 +255,7 @@ def _law_timing(args: argparse.Namespace) -> dict[str, object]:
 
 
 def _raise_fraction(args: argparse.Namespace) -> float | None:
-    """The authority raise fraction (the featured one with the authority gains; 'none': off)."""
+    """Return the authority raise fraction (featured with the authority gains; 'none': off)."""
     from twistwalk.errors import ParameterError
 
     text = args.raise_fraction

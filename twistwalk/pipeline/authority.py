@@ -122,8 +122,8 @@ def authority_raised_gains(
     removes a velocity error (|e2| / S_i); the swing ankle's authority is some 50
     times its rules' sum, and a torque error of a few N m on its light foot (the
     pre-feedback's coupling terms at a landing) gives it rates of 10-30 rad/s that
-    the rules' gains take 0.3 s to remove (docs/transfer.md). ``fraction = 1/2``
-    mirrors the lowering rule's D_i = b_i / 2.
+    the rules' gains take 0.3 s to remove (docs/transfer.md, "Parasitic dynamics",
+    where the featured f = 0.1 is measured against 0.2 and 0.5).
 
     Parameters
     ----------

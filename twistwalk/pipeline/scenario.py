@@ -608,7 +608,7 @@ def _scenario_tuning(
 
 
 def _rules_mu2(N: float, options: ScenarioOptions) -> Any:
-    """The tuning rules' μ2 at a given μ1 (N, r0 and T^d of the scenario)."""
+    """Return the tuning rules' μ2 as a function of μ1 (N, r0 and T^d of the scenario)."""
     return lambda mu1: float(
         tune_twisting(N, options.r0, options.settling_time_s, mu1=mu1).mu2
     )
