@@ -129,17 +129,31 @@ def test_simulate_records_the_authority_adapted_gains(tmp_path, capsys):
     assert main([*argv, "--out", str(tmp_path / "a")]) == 0
     g = gains("a")
     assert g["adapted_joints"] == ["stance_ankle"]
+    assert g["raised_joints"] == ["swing_ankle"] and g["raise_fraction"] == 0.1
     s, d = g["mu1"] + g["mu2"], g["mu2"] - g["mu1"]
     for j, (m1, m2) in enumerate(zip(g["mu1_per_joint"], g["mu2_per_joint"], strict=True)):
+        if j == 5:  # raised to its room, within the rules: a larger sum
+            assert m1 + m2 > s + 100 and m2 - m1 > d
+            continue
         assert abs(m1 + m2 - s) < 1e-9
         assert (m2 - m1 < d - 1e-9) == (j == 0)
-    assert "measured, not certified" in g["note"]
+    assert "measured, not certified" in g["note"] and "within the tuning rules" in g["note"]
     capsys.readouterr()
     summary = run_summary("a")
     table = format_summary_table(summary)
-    assert "per-joint gains mu1: [18.06, 12.08, 12.08, 12.08, 12.08, 12.08]" in table
+    assert "per-joint gains mu1: [18.06, 12.08, 12.08, 12.08, 12.08, 60.52]" in table
     assert "adapted to the authority: stance_ankle (outside the tuning rules" in table
+    assert "raised to its room: swing_ankle" in table
     assert "the gains of stance_ankle were adapted" in summary["verdict"]
+    assert main([*argv, "--authority-raise-fraction", "none", "--out", str(tmp_path / "c")]) == 0
+    g = gains("c")
+    assert g["raised_joints"] == [] and g["mu1_per_joint"][5] == g["mu1_per_joint"][4]
+    capsys.readouterr()
+    assert main([*argv, "--no-authority-gains", "--authority-raise-fraction", "0.2",
+                 "--out", str(tmp_path / "d")]) == 1  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("twistwalk: error: --authority-raise-fraction needs the authority")
+    assert len(err.splitlines()) == 1
     assert main([*argv, "--no-authority-gains", "--out", str(tmp_path / "b")]) == 0
     g = gains("b")
     assert "adapted_joints" not in g and "mu1_per_joint" not in g
