@@ -3,6 +3,7 @@ the interface against the own engine's, the errors."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 
@@ -12,11 +13,14 @@ import pytest
 from twistwalk.errors import ModelError, ParameterError
 from twistwalk.gaitopt import load_default_reference
 from twistwalk.model import load_biped
+from twistwalk.model.feet import foot_pitch_from_corners
 from twistwalk.sim import ExternalForce, FallDetector, Simulator
+from twistwalk.sim.events import describe_fall, fall_code
 from twistwalk.sim.protocol import ContactView
 
 mujoco = pytest.importorskip("mujoco")
 
+from twistwalk.sim import mujoco_engine as me  # noqa: E402
 from twistwalk.sim.mjcf import check_mjcf, mjcf_from_biped  # noqa: E402
 from twistwalk.sim.mujoco_engine import MujocoOptions, MujocoSimulator  # noqa: E402
 
@@ -188,6 +192,96 @@ def test_user_check_ends_the_run(biped, start):
     res = MujocoSimulator(biped, 1e-3, fall_detector=FallDetector(check=check)).run(*start, 1.0)
     assert res.fell and res.fall_reason == "stop here"
     assert res.fall_time_s == pytest.approx(0.01)
+
+
+# ----------------------------------------------------------------------------- the fast path
+class _ListedRun(me._MujocoRun):
+    """The per-step reading of the engine before its contact sensors (the reference).
+
+    The forces from MuJoCo's contact list (``mj_contactForce``), the feet and the
+    thresholds by :func:`~twistwalk.sim.events.fall_code` on arrays.
+    """
+
+    def _contacts(self, k):
+        self._contacts_listed(k)
+
+    def _feet(self, k, xyz):
+        self.pitch, self.touch = np.zeros(2), np.zeros(2, dtype=np.int64)
+        active = self.contact._active
+        for s, (hi, ti) in enumerate(self.sim._foot_corners):
+            (hx, _, hz), (tx, _, tz) = xyz[hi], xyz[ti]
+            self.pitch[s] = foot_pitch_from_corners.py_func(hx, hz, tx, tz)
+            ah, at = active[hi], active[ti]
+            self.touch[s] = 1 if (ah or at) else 0
+            if ah and at:
+                if self.anchor[s] != self.anchor[s]:
+                    self.anchor[s] = hx
+                self.slip[k, s] = abs(hx - self.anchor[s])
+            else:
+                self.anchor[s] = math.nan
+
+    def _checks(self, k, t):
+        if self.user_check is not None:
+            reason = self.user_check(t, self.q9[k].copy(), self.v9[k].copy(), self.contact)
+            if reason:
+                return self._fall(str(reason), t)
+        det = self.sim.fall_detector
+        if det is None:
+            return False
+        code, value = fall_code(self.q9[k], self.pitch, self.touch, self.slip[k],
+                                det.thresholds())  # fmt: skip
+        return self._fall(describe_fall(code, value, det), t) if code > 0 else False
+
+
+def _assert_same_runs(a, b):
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape, f.name
+            assert x.tobytes() == y.tobytes(), f.name  # bit for bit (NaN included)
+        elif f.name != "metadata":
+            assert x == y or (x != x and y != y), f.name
+
+
+def _both(monkeypatch, run):
+    """(the engine's run, the reference's run, how often the engine read the contact list)."""
+    calls = []
+    listed = me._MujocoRun._contacts_listed
+    monkeypatch.setattr(me._MujocoRun, "_contacts_listed",
+                        lambda self, k: calls.append(k) or listed(self, k))  # fmt: skip
+    fast = run()
+    monkeypatch.undo()
+    monkeypatch.setattr(me, "_MujocoRun", _ListedRun)
+    return fast, run(), calls
+
+
+def test_the_sensors_read_what_the_contact_list_says(biped, monkeypatch):
+    """Standing under a PD and a push: the run equals the contact list's, bit for bit."""
+    q9, push = _standing_q9(biped), ExternalForce("torso", (60.0, 0.0), 0.05, 0.1)
+    fast, ref, calls = _both(monkeypatch, lambda: MujocoSimulator(biped, 1e-3).run(
+        q9, np.zeros(9), 0.4, _pd(q9), [push]))  # fmt: skip
+    _assert_same_runs(fast, ref)
+    assert not fast.fell and fast.contact_active.all(axis=1).any()
+    assert (fast.external_force_N != 0).any() and fast.penetration_residual.max() > 0.0
+    assert len(calls) <= 2  # the first contact teaches the frame; the sensors after
+
+
+def test_a_fall_and_after_are_the_contact_lists(biped, start, monkeypatch):
+    sim = MujocoSimulator(biped, 1e-3)
+    fast, ref, _ = _both(monkeypatch, lambda: sim.run(*start, 3.0, post_fall_s=0.2))
+    assert fast.fell and fast.fall_reason == ref.fall_reason
+    _assert_same_runs(fast, ref)
+
+
+def test_the_featured_walk_is_the_contact_lists(biped, monkeypatch):
+    """The featured controller, its stance-foot check and the push: the same walk, bit for bit."""
+    from twistwalk.pipeline import featured_options, run_scenario
+
+    opts = featured_options(steps=1, dt_s=1e-3, engine="mujoco", push_start_s=0.3)
+    fast, ref, calls = _both(monkeypatch, lambda: run_scenario(biped, None, opts).sim)
+    _assert_same_runs(fast, ref)
+    assert not fast.fell and (fast.external_force_N != 0).any()
+    assert len(calls) <= 2
 
 
 # ----------------------------------------------------------------------------- errors

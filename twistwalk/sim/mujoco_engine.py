@@ -57,11 +57,13 @@ from twistwalk.model.feet import foot_pitch_from_corners
 from twistwalk.sim._kernels.kinematics import trajectory_corners
 from twistwalk.sim._kernels.layout import NJ, NV
 from twistwalk.sim._kernels.modes import ContactMode
-from twistwalk.sim.events import FallDetector, describe_fall, fall_code
+from twistwalk.sim.events import FallDetector, describe_fall
+from twistwalk.sim.forces import ExternalForce
 from twistwalk.sim.mjcf import check_mjcf, mjcf_from_biped
 from twistwalk.sim.options import DEFAULT_DT_S, DEFAULT_FRICTION, SimOptions
 from twistwalk.sim.result import SimResult
 from twistwalk.sim.simmodel import build_sim_model
+from twistwalk.sim.stepper import _checked_torques, _initial
 
 __all__ = [
     "MUJOCO_CONES",
@@ -84,6 +86,30 @@ NONE, SEPARATE, STICK = int(ContactMode.NONE), int(ContactMode.SEPARATE), int(Co
 SLIDE_POS, SLIDE_NEG = int(ContactMode.SLIDE_POS), int(ContactMode.SLIDE_NEG)
 #: A loaded corner moving faster than this along the ground counts as sliding (m/s).
 SLIDE_SPEED_M_S = 1e-3
+#: Each corner's MuJoCo contact sensor: the number of its contacts, the first one's force
+#: (contact frame, as ``mj_contactForce``), distance, normal and first tangent (11 numbers).
+_SENSOR_DATA = "found force dist normal tangent"
+_NO_FORCE = (0.0, 0.0)
+
+
+def _sensor_name(corner: str) -> str:
+    return f"twistwalk_contact_{corner}"
+
+
+def _with_contact_sensors(mjcf: str, corners: Sequence[str]) -> str:
+    """Return the MJCF with a contact sensor per corner geom (read every step; no effect on motion).
+
+    A sensor naming only ``geom2`` matches every contact of that corner, its normal turned
+    to point at the corner, so the sensor's numbers are the contact list's, with the signs
+    of the engine's sum (corner second: as listed; first: the frame's normal and tangent
+    and the force's second tangent negated).
+    """
+    sensors = "".join(
+        f'<contact name="{_sensor_name(c)}" geom2="{c}" num="1" data="{_SENSOR_DATA}"/>'
+        for c in corners
+    )
+    head, tail = mjcf.rsplit("</mujoco>", 1)
+    return f"{head}  <sensor>{sensors}</sensor>\n</mujoco>{tail}"
 
 
 def import_mujoco() -> Any:
@@ -158,8 +184,11 @@ class MujocoOptions:
                 raise ParameterError(
                     f"MujocoOptions.{name}={getattr(self, name)!r} must be one of {list(allowed)}"
                 )
-        if not (isinstance(self.start_depth_m, (int, float)) and not isinstance(
-                self.start_depth_m, bool) and 0.0 <= self.start_depth_m < 0.01):
+        if not (
+            isinstance(self.start_depth_m, (int, float))
+            and not isinstance(self.start_depth_m, bool)
+            and 0.0 <= self.start_depth_m < 0.01
+        ):
             raise ParameterError(
                 f"MujocoOptions.start_depth_m={self.start_depth_m!r} must be a number in "
                 "[0, 0.01) m"
@@ -190,10 +219,17 @@ class MujocoContact:
     :class:`~twistwalk.sim.contact_state.ContactState` (``position_m``, ``velocity_m_s``,
     ``gap_m``, ``impulse_Ns``, ``touching``, ``foot_touching``, ``foot_flat``,
     ``touching_frames``). One object serves the whole run; the arrays are read-only
-    views valid during the call.
+    views valid during the call (the corners' positions and heights may be views of
+    MuJoCo's site positions; the forces are written when read).
     """
 
-    def __init__(self, frames: tuple[str, ...], dt_s: float, velocity_fn: Any = None) -> None:
+    def __init__(
+        self,
+        frames: tuple[str, ...],
+        dt_s: float,
+        velocity_fn: Any = None,
+        site_xyz: np.ndarray | None = None,
+    ) -> None:
         self.frames = frames
         self._velocity_fn = velocity_fn
         self._index = {name: i for i, name in enumerate(frames)}
@@ -202,12 +238,21 @@ class MujocoContact:
         self._dt_s = dt_s
         m = len(frames)
         self._force = np.zeros((m, 2))
+        self._pending: list[float] | None = None  # the last step's forces, not yet in _force
         self._active = np.zeros(m, dtype=bool)
-        self._position = np.zeros((m, 2))
+        if site_xyz is None:  # own copies, written at every state
+            self._position, self._gap = np.zeros((m, 2)), np.zeros(m)
+        else:  # views of MuJoCo's (m, 3) corner site positions: current at every state
+            self._position, self._gap = site_xyz[:, 0::2], site_xyz[:, 2]
         self._velocity = np.zeros((m, 2))
-        self._gap = np.zeros(m)
         self._views = {name: _readonly(getattr(self, f"_{name}"))
                        for name in ("force", "active", "position", "velocity", "gap")}  # fmt: skip
+
+    def _forces(self) -> np.ndarray:
+        if self._pending is not None:
+            self._force.flat[:] = self._pending
+            self._pending = None
+        return self._force
 
     @property
     def active(self) -> np.ndarray:
@@ -217,12 +262,13 @@ class MujocoContact:
     @property
     def force_N(self) -> np.ndarray:
         """(m, 2) (normal, tangential +x) force on each corner during the last step (N)."""
+        self._forces()
         return self._views["force"]
 
     @property
     def impulse_Ns(self) -> np.ndarray:
         """(m, 2) the last step's impulse, ``force_N * dt_s`` (a new array)."""
-        return self._force * self._dt_s
+        return self._forces() * self._dt_s
 
     @property
     def position_m(self) -> np.ndarray:
@@ -305,7 +351,9 @@ class MujocoSimulator:
         self.biped, self.dt_s, self.fall_detector = biped, float(dt_s), fall_detector
         self.contact_frames = CONTACT_FRAMES
         self.mjcf = mjcf_from_biped(biped, self.dt_s, self.options)
-        self.model = self.mujoco.MjModel.from_xml_string(self.mjcf)
+        self.model = self.mujoco.MjModel.from_xml_string(
+            _with_contact_sensors(self.mjcf, self.contact_frames)
+        )
         rng = np.random.default_rng(2024)
         self.check_error = check_mjcf(
             self.mujoco, self.model, biped, rng.uniform(-0.6, 0.6, (3, NV)),
@@ -314,17 +362,21 @@ class MujocoSimulator:
         # the own engine's planar corner kinematics, for the record (one definition)
         sim_opts = SimOptions(dt_s=self.dt_s, fall_detector=None)
         self.sim_model = build_sim_model(pin.Model(biped.floating_model), sim_opts)
-        obj = self.mujoco.mjtObj
-        self._sites = [self.mujoco.mj_name2id(self.model, obj.mjOBJ_SITE, n)
-                       for n in self.contact_frames]  # fmt: skip
-        self._site_xz = np.array([[3 * sid, 3 * sid + 2] for sid in self._sites]).ravel()
+        obj, name2id, model = self.mujoco.mjtObj, self.mujoco.mj_name2id, self.model
+        self._sites = [name2id(model, obj.mjOBJ_SITE, n) for n in self.contact_frames]
+        s0, m = self._sites[0], len(self._sites)
+        #: the corner sites are consecutive (as mjcf_from_biped writes them): their rows of
+        #: site_xpos are one view; else None (copied at every state)
+        self._site_rows = slice(s0, s0 + m) if self._sites == list(range(s0, s0 + m)) else None
         index = {n: i for i, n in enumerate(self.contact_frames)}
         self._foot_corners = tuple((index[f"{s}_heel"], index[f"{s}_toe"]) for s in SIDES)
-        self._geom_corner = {
-            self.mujoco.mj_name2id(self.model, self.mujoco.mjtObj.mjOBJ_GEOM, n): i
-            for i, n in enumerate(self.contact_frames)
-        }
-        self._torso = self.mujoco.mj_name2id(self.model, self.mujoco.mjtObj.mjOBJ_BODY, "torso")
+        self._geom_corner = {name2id(model, obj.mjOBJ_GEOM, n): i
+                             for i, n in enumerate(self.contact_frames)}  # fmt: skip
+        self._sensor_adr = tuple(
+            int(model.sensor_adr[name2id(model, obj.mjOBJ_SENSOR, _sensor_name(n))])
+            for n in self.contact_frames
+        )
+        self._torso = name2id(model, obj.mjOBJ_BODY, "torso")
 
     def metadata(self) -> dict[str, Any]:
         """JSON-ready settings of the engine (``SimResult.metadata``)."""
@@ -367,65 +419,93 @@ class MujocoSimulator:
 
 
 class _MujocoRun:
-    """One run of a :class:`MujocoSimulator`: its buffers and the per-step work."""
+    """One run of a :class:`MujocoSimulator`: its buffers and the per-step work.
+
+    MuJoCo's arrays of fixed size (``qpos``, ``qvel``, ``ctrl``, ``site_xpos``,
+    ``energy``, ``sensordata``, the solver statistics) keep their buffers for the
+    data's life: they are read once as views. Per step, what the contact list would
+    give is read from the corners' contact sensors (one ``sensordata`` read; the
+    contact list only when a corner has several contacts or a contact frame not seen
+    before); the record is one preallocated row per step, split into the result's
+    arrays after the run.
+    """
 
     def __init__(self, sim: MujocoSimulator, q9_0, v9_0, duration_s, controller, forces, t0_s):
-        from twistwalk.sim.stepper import ExternalForce, _initial
-
         self.sim, self.mj, self.h, self.t0_s = sim, sim.mujoco, sim.dt_s, float(t0_s)
         self.n = int(round(duration_s / self.h))
-        self.data = self.mj.MjData(sim.model)
-        self.data.qpos[:] = _initial(q9_0, "q9_0", t0_s)
-        self.data.qpos[1] -= sim.options.start_depth_m  # the stance corners carry load
-        self.data.time = self.t0_s  # MuJoCo's clock: a reset of the data shows as time 0
-        self.data.qvel[:] = _initial(v9_0, "v9_0", t0_s)
+        self.data = d = self.mj.MjData(sim.model)
+        d.qpos[:] = _initial(q9_0, "q9_0", t0_s)
+        d.qpos[1] -= sim.options.start_depth_m  # the stance corners carry load
+        d.time = self.t0_s  # MuJoCo's clock: a reset of the data shows as time 0
+        d.qvel[:] = _initial(v9_0, "v9_0", t0_s)
+        self.qpos, self.qvel, self.ctrl, self.qfrc = d.qpos, d.qvel, d.ctrl, d.qfrc_applied
+        self.qpos_ro, self.qvel_ro = _readonly(d.qpos), _readonly(d.qvel)
+        self.energy, self.sensors = d.energy, d.sensordata
+        self.niter, self.gradient = d.solver_niter, d.solver.gradient
+        rows = sim._site_rows
+        self.site_xyz = d.site_xpos[rows] if rows is not None else None
         self.controller = controller
+        self._forces(forces)
+        self.contact = MujocoContact(sim.contact_frames, self.h, self._site_velocities,
+                                     self.site_xyz)  # fmt: skip
+        self._buffers()
+        det = sim.fall_detector
+        limits = (math.inf,) * 4 if det is None else tuple(det.thresholds().tolist())
+        self.thresholds = None if det is None else limits[:2]  # hip height, torso pitch
+        self.foot_limits = limits[2:]  # slip, foot pitch
+        self.user_check = det.check if det is not None else None
+        self.fell, self.fall_reason, self.fall_time = False, "", math.nan
+        self.post_steps = 0
+
+    def _forces(self, forces: Sequence[Any]) -> None:
+        """Check the external forces; their weights and the steps they act in."""
         for f in forces:
             if not isinstance(f, ExternalForce):
                 raise ParameterError(f"external_forces must hold ExternalForce, got {f!r}")
             if f.frame != "torso":
                 raise SimulationError(
-                    f"at step 0 (t = {t0_s} s): the MuJoCo engine applies external forces at "
-                    f"the torso frame only, got {f.frame!r}", 0, t0_s,
+                    f"at step 0 (t = {self.t0_s} s): the MuJoCo engine applies external forces "
+                    f"at the torso frame only, got {f.frame!r}", 0, self.t0_s,
                 )  # fmt: skip
         self.forces = tuple(forces)
         self.weights = np.array([f.weights(self.t0_s, self.h, self.n) for f in self.forces])
-        self.contact = MujocoContact(sim.contact_frames, self.h, self._site_velocities)
-        m = len(sim.contact_frames)
-        n = self.n
+        on = (self.weights > 0.0).any(axis=0) if self.forces else np.zeros(0, dtype=bool)
+        self.push_steps = frozenset(np.flatnonzero(on).tolist())
+        self.pushed = False  # qfrc_applied holds a push of the last step
+
+    def _buffers(self) -> None:
+        n, m = self.n, len(self.sim.contact_frames)
         self.q9 = np.zeros((n + 1, NV))
         self.v9 = np.zeros((n + 1, NV))
+        self.energies = np.zeros((n + 1, 2))  # MuJoCo's (potential, kinetic)
         self.tau = np.zeros((n, NJ))
-        self.impulse = np.zeros((n, m, 2))
-        self.mode = np.full((n, m), int(ContactMode.NONE), dtype=np.int8)
-        self.cand = np.zeros(n, dtype=np.int64)
-        self.iters = np.zeros(n, dtype=np.int64)
-        self.resid = np.zeros(n)
-        self.penetration = np.zeros(n)
+        #: per step: (normal, tangential) force of each corner, the listed corners' bits,
+        #: the deepest penetration, the solver's iterations and its last gradient norm
+        self.rec = np.zeros((n, 2 * m + 4))
         self.ext = np.zeros((n, len(self.forces), 2))
-        self.ke = np.zeros(n + 1)
-        self.pe = np.zeros(n + 1)
         self.slip = np.full((n + 1, 2), np.nan)
-        self.anchor = np.full(2, np.nan)
-        det = sim.fall_detector
-        self.thresholds = det.thresholds() if det is not None else None
-        self.user_check = det.check if det is not None else None
-        self.fell, self.fall_reason, self.fall_time = False, "", math.nan
-        self.post_steps = 0
+        self.anchor = [math.nan, math.nan]
+        self.foot_fall: tuple[int, float] | None = None
+        self.loaded = 0  # the corners loaded during the last step, one bit each
+        self.active_bits = range(m)
+        self.zero_row = [0.0] * (2 * m)
+        #: the contact frames seen (9 numbers) by their first 6; the last one seen
+        self.frames: dict[tuple[float, ...], list[float]] = {}
+        self.frame = [math.nan] * 9
         self.zero_tau = np.zeros(NJ)
         self.force_local = np.zeros(6)
         self.vel6 = np.zeros(6)
-        self.pitch = np.zeros(2)
-        self.touch = np.zeros(2, dtype=np.int64)
         self.site_obj = self.mj.mjtObj.mjOBJ_SITE
 
     # ------------------------------------------------------------------ the loop
     def loop(self, on_step) -> SimResult:
         mj, model, d = self.mj, self.sim.model, self.data
+        step1, step2, h, t0 = mj.mj_step1, mj.mj_step2, self.h, self.t0_s
+        ctrl, tau_rec, push_steps = self.ctrl, self.tau, self.push_steps
         n_done, stop_at = self.n, self.n
         for k in range(self.n + 1):
-            t = self.t0_s + k * self.h
-            mj.mj_step1(model, d)
+            t = t0 + k * h
+            step1(model, d)
             self._observe(k, t)
             if not self.fell and self._checks(k, t):
                 stop_at = min(self.n, k + self.post_steps)
@@ -433,12 +513,13 @@ class _MujocoRun:
                 n_done = k
                 break
             tau = self._torques(k, t)
-            d.ctrl[:] = tau
-            self.tau[k] = tau
-            self._push(k)
-            mj.mj_step2(model, d)
+            ctrl[:] = tau
+            tau_rec[k] = tau
+            if self.pushed or k in push_steps:
+                self._push(k)
+            step2(model, d)
             self._contacts(k)
-            if d.time < t + 0.5 * self.h:  # a bad acceleration: MuJoCo reset the data (time 0)
+            if d.time < t + 0.5 * h:  # a bad acceleration: MuJoCo reset the data (time 0)
                 if self.fell:
                     n_done = k
                     break
@@ -447,19 +528,21 @@ class _MujocoRun:
                     "acceleration (mjWARN_BADQACC) and reset the state", k, t,
                 )  # fmt: skip
             if on_step is not None:
-                on_step(k + 1, t + self.h, _readonly(d.qpos), _readonly(d.qvel))
+                on_step(k + 1, t + h, self.qpos_ro, self.qvel_ro)
         return self._result(n_done)
 
     def _observe(self, k: int, t: float) -> None:
-        """Record state k: q9, v9, the corner sites' kinematics, energies, the feet."""
-        d, c = self.data, self.contact
-        self.q9[k], self.v9[k] = d.qpos, d.qvel
-        pos = c._position  # the corner sites (checked against Pinocchio's corners)
-        pos.flat[:] = d.site_xpos.flat[self.sim._site_xz]
-        c._gap[:] = pos[:, 1]
+        """Record state k: q9, v9, the energies; the corner sites' kinematics, the feet."""
+        self.q9[k], self.v9[k], self.energies[k] = self.qpos, self.qvel, self.energy
+        c = self.contact
         c.step, c.time_s = k, t
-        self.pe[k], self.ke[k] = d.energy[0], d.energy[1]
-        self._feet(k)
+        if self.site_xyz is not None:  # the contact's views are MuJoCo's site rows
+            xyz = self.site_xyz.tolist()
+        else:
+            xyz = self.data.site_xpos[self.sim._sites].tolist()
+            c._position[:] = [(x, z) for x, _, z in xyz]
+            c._gap[:] = [z for _, _, z in xyz]
+        self._feet(k, xyz)
 
     def _site_velocities(self, out: np.ndarray) -> None:
         """Write the corner sites' (x, z) velocities at the current state into ``out``."""
@@ -468,76 +551,131 @@ class _MujocoRun:
             mj.mj_objectVelocity(model, d, self.site_obj, sid, vel6, 0)
             out[i, 0], out[i, 1] = vel6[3], vel6[5]
 
-    def _feet(self, k: int) -> None:
-        """Foot pitch and the slip of a flat foot (as the own engine's ``_update_feet``)."""
-        pos, anchor = self.contact._position.tolist(), self.anchor
-        active = self.contact._active.tolist()
-        pitch = _PITCH
+    def _feet(self, k: int, xyz: list[list[float]]) -> None:
+        """Foot pitch and the slip of a flat foot (as the own engine's ``_update_feet``).
+
+        With their fall checks (:func:`~twistwalk.sim.events.fall_code`'s order: the
+        slips, then the pitches of the touching feet): ``self.foot_fall`` is the first
+        violated one, ``(code, value)``, or None.
+        """
+        anchor, loaded = self.anchor, self.loaded
+        slip_max, rotation_max = self.foot_limits
+        slip_fall = pitch_fall = None
         for s, (hi, ti) in enumerate(self.sim._foot_corners):
-            (hx, hz), (tx, tz) = pos[hi], pos[ti]
-            self.pitch[s] = pitch(hx, hz, tx, tz)
-            ah, at = active[hi], active[ti]
-            self.touch[s] = 1 if (ah or at) else 0
+            ah, at = loaded >> hi & 1, loaded >> ti & 1
+            if not (ah or at):  # the pitch of a foot in the air is not checked
+                anchor[s] = math.nan
+                continue
+            (hx, _, hz), (tx, _, tz) = xyz[hi], xyz[ti]
+            pitch = _PITCH(hx, hz, tx, tz)
+            if pitch_fall is None and abs(pitch) > rotation_max:
+                pitch_fall = (5 + s, pitch)
             if ah and at:
                 if anchor[s] != anchor[s]:
                     anchor[s] = hx
-                self.slip[k, s] = abs(hx - anchor[s])
+                self.slip[k, s] = slip = abs(hx - anchor[s])
+                if slip_fall is None and slip > slip_max:
+                    slip_fall = (3 + s, slip)
             else:
                 anchor[s] = math.nan
+        self.foot_fall = slip_fall or pitch_fall
 
     def _checks(self, k: int, t: float) -> bool:
-        """Run the user check, then the thresholds; return whether a fall starts at state k."""
+        """Run the user check, then the thresholds; return whether a fall starts at state k.
+
+        The thresholds in :func:`~twistwalk.sim.events.fall_code`'s order, in scalars.
+        """
         if self.user_check is not None:
-            reason = self.user_check(t, self.q9[k].copy(), self.v9[k].copy(), self.contact)
+            reason = self.user_check(t, self.qpos.copy(), self.qvel.copy(), self.contact)
             if reason:
                 return self._fall(str(reason), t)
         if self.thresholds is None:
             return False
-        code, value = fall_code(self.q9[k], self.pitch, self.touch, self.slip[k], self.thresholds)
-        if code > 0:
-            return self._fall(describe_fall(code, value, self.sim.fall_detector), t)
-        return False
+        hip_min, pitch_max = self.thresholds
+        _, hip, pitch = self.qpos[:3].tolist()
+        if hip < hip_min:
+            fall = (1, hip)
+        elif abs(pitch) > pitch_max:
+            fall = (2, pitch)
+        elif self.foot_fall is not None:
+            fall = self.foot_fall
+        else:
+            return False
+        return self._fall(describe_fall(*fall, self.sim.fall_detector), t)
 
     def _fall(self, reason: str, t: float) -> bool:
         self.fell, self.fall_reason, self.fall_time = True, reason, t
         return True
 
     def _torques(self, k: int, t: float) -> np.ndarray:
-        from twistwalk.sim.stepper import _checked_torques
-
         if self.controller is None:
             return self.zero_tau
-        tau = self.controller(t, self.q9[k].copy(), self.v9[k].copy(), self.contact)
+        tau = self.controller(t, self.qpos.copy(), self.qvel.copy(), self.contact)
         if type(tau) is not np.ndarray or tau.dtype != np.float64 or tau.shape != (NJ,):
             tau = _checked_torques(tau, k, t)
-        if not float(np.abs(tau).max()) < MUJOCO_MAX_VALUE:  # NaN fails too
-            raise SimulationError(
-                f"at step {k} (t = {t:.6g} s): torques {tau} are not finite or beyond MuJoCo's "
-                f"{MUJOCO_MAX_VALUE:g} (MuJoCo would zero every control silently)", k, t,
-            )  # fmt: skip
+        for x in tau.tolist():
+            if not abs(x) < MUJOCO_MAX_VALUE:  # NaN fails too
+                raise SimulationError(
+                    f"at step {k} (t = {t:.6g} s): torques {tau} are not finite or beyond "
+                    f"MuJoCo's {MUJOCO_MAX_VALUE:g} (MuJoCo would zero every control silently)",
+                    k, t,
+                )  # fmt: skip
         return tau
 
     def _push(self, k: int) -> None:
         """``qfrc_applied`` = the external forces of step k at the torso origin (J^T F)."""
         d = self.data
-        d.qfrc_applied[:] = 0.0
+        self.qfrc[:] = 0.0
+        self.pushed = False
         for j, f in enumerate(self.forces):
             w = float(self.weights[j, k])
             if w <= 0.0:
                 continue
             F = w * np.array([f.force_world_N[0], 0.0, f.force_world_N[1]])
             self.mj.mj_applyFT(self.sim.model, d, F, np.zeros(3), d.xpos[self.sim._torso],
-                               self.sim._torso, d.qfrc_applied)  # fmt: skip
+                               self.sim._torso, self.qfrc)  # fmt: skip
             self.ext[k, j] = (F[0], F[2])
+            self.pushed = True
 
     def _contacts(self, k: int) -> None:
-        """Read step k's forces on the corners (world normal z, tangential x) and modes."""
-        mj, model, d, c = self.mj, self.sim.model, self.data, self.contact
-        fl, corner_of = self.force_local, self.sim._geom_corner
-        m = len(c.frames)
-        fn, ft = [0.0] * m, [0.0] * m
-        mode = [NONE] * m
+        """Read step k's forces on the corners (world normal z, tangential x) from the sensors.
+
+        Per corner with a contact: the force in the contact frame and the frame's normal
+        and first tangent; the frame's second tangent is that of the same two rows seen
+        in the contact list. A corner with several contacts, or a frame not seen before,
+        takes the step to the contact list (:meth:`_contacts_listed`).
+        """
+        sd, f, rows = self.sensors.tolist(), self.frame, self.frame[:6]
+        row: list[float] = []
+        listed = loaded = 0
         deepest = 0.0
+        for i, a in enumerate(self.sim._sensor_adr):
+            found = sd[a]
+            if found == 0.0:
+                row += _NO_FORCE
+                continue
+            if found != 1.0:
+                return self._contacts_listed(k)
+            if sd[a + 5 : a + 11] != rows:  # another frame: one seen in the list, or the list
+                rows = sd[a + 5 : a + 11]
+                if (f := self.frames.get(tuple(rows))) is None:
+                    return self._contacts_listed(k)
+            f0, f1, f2, dist = sd[a + 1 : a + 5]
+            fn = 0.0 + (f[2] * f0 + f[5] * f1 + f[8] * f2)
+            row += (fn, 0.0 + (f[0] * f0 + f[3] * f1 + f[6] * f2))
+            listed |= 1 << i
+            if fn > 0.0:
+                loaded |= 1 << i
+            if -dist > deepest:  # max(deepest, -dist)
+                deepest = -dist
+        self._record_step(k, row, listed, loaded, deepest)
+
+    def _contacts_listed(self, k: int) -> None:
+        """Step k's corner forces from MuJoCo's contact list (``mj_contactForce``)."""
+        mj, model, d = self.mj, self.sim.model, self.data
+        fl, corner_of = self.force_local, self.sim._geom_corner
+        row = self.zero_row[:]
+        listed, deepest = 0, 0.0
         ncon = d.ncon
         if ncon:  # each attribute of MuJoCo's contact list is a new array: read them once
             cons = d.contact
@@ -549,24 +687,26 @@ class _MujocoRun:
                 corner, sign = corner_of.get(geom1[i]), -1.0
             if corner is None:
                 continue
-            mode[corner] = SEPARATE
+            listed |= 1 << corner
             deepest = max(deepest, -dist[i])
             mj.mj_contactForce(model, d, i, fl)
             f0, f1, f2 = fl[0], fl[1], fl[2]
             f = frames[i]  # rows: normal, tangent 1, tangent 2 (world)
-            fn[corner] += sign * (f[2] * f0 + f[5] * f1 + f[8] * f2)
-            ft[corner] += sign * (f[0] * f0 + f[3] * f1 + f[6] * f2)
-        listed = m - mode.count(NONE)
-        force = c._force
-        force[:, 0], force[:, 1] = fn, ft
-        np.greater(force[:, 0], 0.0, out=c._active)
-        self.impulse[k] = force
-        self.mode[k] = mode
-        self.cand[k] = listed
-        niter = int(d.solver_niter[0])
-        self.iters[k] = niter
-        self.resid[k] = d.solver[niter - 1].gradient if niter > 0 else 0.0
-        self.penetration[k] = deepest
+            self.frames[tuple(f[:6])] = self.frame = f
+            row[2 * corner] += sign * (f[2] * f0 + f[5] * f1 + f[8] * f2)
+            row[2 * corner + 1] += sign * (f[0] * f0 + f[3] * f1 + f[6] * f2)
+        loaded = sum(1 << i for i, fn in enumerate(row[0::2]) if fn > 0.0)
+        self._record_step(k, row, listed, loaded, deepest)
+
+    def _record_step(self, k: int, row: list[float], listed: int, loaded: int,
+                     deepest: float) -> None:  # fmt: skip
+        """Record step k's contact row and solver statistics; update the contact view."""
+        niter = self.niter[0]
+        self.rec[k] = (*row, listed, deepest, niter, self.gradient[niter - 1] if niter else 0.0)
+        self.contact._pending = row
+        if loaded != self.loaded:
+            self.loaded = loaded
+            self.contact._active[:] = [loaded >> i & 1 for i in range(len(self.active_bits))]
 
     def _result(self, n: int) -> SimResult:
         nan = np.full(n, np.nan)
@@ -574,8 +714,12 @@ class _MujocoRun:
         m = len(self.sim.contact_frames)
         pos, vel = np.zeros((n + 1, m, 2)), np.zeros((n + 1, m, 2))
         trajectory_corners(q9, v9, self.sim.sim_model, pos, vel)
-        mode = self.mode[:n].copy()
-        loaded = self.impulse[:n, :, 0] > 0.0
+        rec = self.rec[:n]
+        force = rec[:, : 2 * m].reshape(n, m, 2)
+        listed = (rec[:, 2 * m].astype(np.int64)[:, None] >> np.arange(m)) & 1 == 1
+        iters = rec[:, 2 * m + 2].astype(np.int64)
+        mode = np.where(listed, SEPARATE, NONE).astype(np.int8)
+        loaded = force[:, :, 0] > 0.0
         vx = vel[:n, :, 0]
         slide = np.where(vx > 0.0, SLIDE_POS, SLIDE_NEG)
         mode[loaded] = np.where(np.abs(vx) <= SLIDE_SPEED_M_S, STICK, slide)[loaded]
@@ -586,22 +730,22 @@ class _MujocoRun:
             v9=v9.copy(),
             torque_Nm=self.tau[:n].copy(),
             contact_frames=self.sim.contact_frames,
-            contact_impulse_Ns=self.impulse[:n] * self.h,
+            contact_impulse_Ns=force * self.h,
             contact_active=loaded,
             contact_mode=mode,
-            contact_candidates=self.cand[:n].copy(),
-            pgs_iterations=self.iters[:n].copy(),
-            pgs_residual=self.resid[:n].copy(),
-            pgs_converged=self.iters[:n] < self.sim.options.iterations,
+            contact_candidates=listed.sum(axis=1, dtype=np.int64),
+            pgs_iterations=iters,
+            pgs_residual=rec[:, 2 * m + 3].copy(),
+            pgs_converged=iters < self.sim.options.iterations,
             complementarity_residual=nan,
             cone_residual=nan.copy(),
-            penetration_residual=self.penetration[:n].copy(),
+            penetration_residual=rec[:, 2 * m + 1].copy(),
             external_force_frames=tuple(f.frame for f in self.forces),
             external_force_N=self.ext[:n].copy(),
             corner_position_m=pos,
             corner_velocity_m_s=vel,
-            kinetic_energy_J=self.ke[: n + 1].copy(),
-            potential_energy_J=self.pe[: n + 1].copy(),
+            kinetic_energy_J=self.energies[: n + 1, 1].copy(),
+            potential_energy_J=self.energies[: n + 1, 0].copy(),
             foot_slip_m=self.slip[: n + 1].copy(),
             ground_height_m=0.0,
             fell=self.fell,
