@@ -10,13 +10,25 @@ lengths and the speed, the longest tolerance settling, the chattering (torque to
 variation of the stance ankle), and the wall time of the simulation.
 
 Speed peer, in the same run: MuJoCo's bare Python loop (``mj_step`` and the same
-controller, nothing recorded or checked: the loop this benchmark used to time),
-against the MuJoCo engine's full loop (recording, contact forces, fall checks).
+controller, the contact ``active`` flags from ``mj_contactForce``, nothing recorded or
+checked: the loop this benchmark used to time), against the MuJoCo engine's full loop
+(recording, contact forces, fall checks: the wall time of ``MujocoSimulator.run`` in
+:func:`run_scenario`). The two are timed in turn, ``--repeats`` times each (the load of a
+shared machine moves both alike); printed: the best of each, and the median and range of
+the per-repeat ratios. The bare loop runs MuJoCo's model of the biped without the engine's
+corner contact sensors (``MujocoSimulator.mjcf``), so it does not pay for them.
+
+The bare loop is not the same work as the scenario, and the difference is all on the
+engine's side: it runs no fall check at all, not even the scenario's stance-foot check
+(``FallDetector.check``, a Python call every step: about 2 us of the ~40 us of a step on
+an idle machine, more under load), records nothing, applies neither the push nor the
+engine's start depth (``MujocoOptions.start_depth_m``), so it walks another trajectory
+(the same controller, the same number of contacts on average).
 
 Exit code: 0 when both engines walk or both fall, 1 when they disagree on walking
 (the walk does not transfer), 2 for bad arguments.
 
-Run: python benchmarks/bench_walking_mujoco.py [--dt 2e-4] [--steps 8] [--repeats 1]
+Run: python benchmarks/bench_walking_mujoco.py [--dt 2e-4] [--steps 8] [--repeats 3]
      [--initial-error 0] [--no-push] [--mj-timeconst-s 0.02]
 (needs mujoco: pip install 'twistwalk[mujoco]')
 """
@@ -34,13 +46,13 @@ from twistwalk.gaitopt import load_default_reference
 from twistwalk.model import load_biped
 from twistwalk.pipeline import featured_options, run_scenario
 from twistwalk.pipeline.scenario import build_controller, make_simulator
-from twistwalk.sim import ExternalForce
 
 
 def bare_mujoco_steps_per_s(biped, ref, opts, n_steps: int) -> float:
     """MuJoCo's bare loop with the same controller: mj_step, the controller, nothing else."""
-    sim = make_simulator(biped, opts, None)  # its checked model, used bare here
-    mj, model = sim.mujoco, sim.model
+    sim = make_simulator(biped, opts, None)  # its checked MJCF, without the engine's sensors
+    mj = sim.mujoco
+    model = mj.MjModel.from_xml_string(sim.mjcf)
     data = mj.MjData(model)
     q9, v9 = biped.stance_to_floating(ref.q[0], ref.v[0], ref.stance)
     data.qpos[:], data.qvel[:] = q9, v9
@@ -93,7 +105,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--dt", type=float, default=None, help="time step (default featured)")
     parser.add_argument("--steps", type=int, default=8)
-    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--initial-error", type=float, default=0.0)
     parser.add_argument("--no-push", action="store_true")
     parser.add_argument("--mj-timeconst-s", type=float, default=0.02)
@@ -107,17 +119,20 @@ def main() -> int:
     base = featured_options(steps=args.steps, initial_error_rad=args.initial_error,
                             push=not args.no_push, mj_timeconst_s=args.mj_timeconst_s,
                             **({} if args.dt is None else {"dt_s": args.dt}))  # fmt: skip
-    rows = []
-    for engine in ("twistwalk", "mujoco"):
-        opts = dataclasses.replace(base, engine=engine)
-        best = None
-        for _ in range(max(1, args.repeats)):
-            res = run_scenario(biped, ref, opts)
-            if best is None or res.wall_time_s < best.wall_time_s:
-                best = res
-        rows.append(describe(engine, best))
-    n_bare = min(int(best.sim.n_steps), 20000)  # MuJoCo's walk, up to its fall
-    bare = max(bare_mujoco_steps_per_s(biped, ref, opts, n_bare) for _ in range(args.repeats))
+    own = None
+    for _ in range(max(1, args.repeats)):
+        res = run_scenario(biped, ref, dataclasses.replace(base, engine="twistwalk"))
+        own = res if own is None or res.wall_time_s < own.wall_time_s else own
+    opts = dataclasses.replace(base, engine="mujoco")
+    best, bare, ratios = None, 0.0, []
+    for _ in range(max(1, args.repeats)):  # in turn: the machine's load moves both alike
+        res = run_scenario(biped, ref, opts)
+        n_bare = min(int(res.sim.n_steps), 20000)  # MuJoCo's walk, up to its fall
+        b = bare_mujoco_steps_per_s(biped, ref, opts, n_bare)
+        ratios.append(describe("mujoco", res)["steps_per_s"] / b)
+        best = res if best is None or res.wall_time_s < best.wall_time_s else best
+        bare = max(bare, b)
+    rows = [describe("twistwalk", own), describe("mujoco", best)]
     push = "off" if args.no_push else f"{base.push_force_N} N at {base.push_start_s} s"
     print(f"featured controller, {args.steps} steps, h = {base.dt_s:g} s, push {push}, initial "
           f"error {args.initial_error} rad; MuJoCo {mujoco.__version__}, contact time constant "
@@ -130,11 +145,15 @@ def main() -> int:
               f"; mean speed {r['speed_m_s']:.3f} m/s (reference "
               f"{ref.options.step_length_m / ref.step_time_s:.3f})")  # fmt: skip
         settle = "never" if r["settling_max_s"] is None else f"{r['settling_max_s']:.3f} s"
-        print(f"    longest tolerance settling: {settle}; stance-ankle torque total variation "
-              f"{r['stance_ankle_tv']:.3g} N m/s; {r['steps_per_s']:.0f} steps/s")
+        print(
+            f"    longest tolerance settling: {settle}; stance-ankle torque total variation "
+            f"{r['stance_ankle_tv']:.3g} N m/s; {r['steps_per_s']:.0f} steps/s"
+        )
     ratio = rows[1]["steps_per_s"] / bare
     print(f"  MuJoCo engine loop {rows[1]['steps_per_s']:.0f} steps/s against MuJoCo's bare Python "
-          f"loop with the same controller {bare:.0f} steps/s (same run): {ratio:.2f}x")
+          f"loop with the same controller {bare:.0f} steps/s (same run, in turn, best of "
+          f"{len(ratios)}): {ratio:.2f}x; per repeat {np.median(ratios):.2f}x median, "
+          f"{min(ratios):.2f}-{max(ratios):.2f}x")  # fmt: skip
     agree = rows[0]["walked"] == rows[1]["walked"]
     print("engines agree on walking: " + ("yes" if agree else "NO (the walk does not transfer)"))
     return 0 if agree else 1
