@@ -20,10 +20,10 @@ corner contact sensors (``MujocoSimulator.mjcf``), so it does not pay for them.
 
 The bare loop is not the same work as the scenario, and the difference is all on the
 engine's side: it runs no fall check at all, not even the scenario's stance-foot check
-(``FallDetector.check``, a Python call every step: about 2 us of the ~40 us of a step on
-an idle machine, more under load), records nothing, applies neither the push nor the
-engine's start depth (``MujocoOptions.start_depth_m``), so it walks another trajectory
-(the same controller, the same number of contacts on average).
+(``FallDetector.check``, a Python call every step: 3-4 us of the engine's ~45 us step,
+measured 0.67x against 0.73x with the check made a no-op), records nothing, applies
+neither the push nor the engine's start depth (``MujocoOptions.start_depth_m``), so it
+walks another trajectory (the same controller, two contacts a step on average in both).
 
 Exit code: 0 when both engines walk or both fall, 1 when they disagree on walking
 (the walk does not transfer), 2 for bad arguments.

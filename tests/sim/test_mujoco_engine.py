@@ -255,6 +255,27 @@ def _both(monkeypatch, run):
     return fast, run(), calls
 
 
+def test_the_contact_sensors_do_not_move_the_robot(biped, start):
+    """The compiled model (with the contact sensors) steps as the bare MJCF, bit for bit."""
+    sim = MujocoSimulator(biped, 1e-3)
+    models = (sim.model, mujoco.MjModel.from_xml_string(sim.mjcf))
+    assert models[0].nsensor == 4 and models[1].nsensor == 0
+    datas = [mujoco.MjData(m) for m in models]
+    for d in datas:
+        d.qpos[:], d.qvel[:] = start
+        d.qpos[1] -= 1e-4
+    rng, touched = np.random.default_rng(3), 0
+    for _ in range(300):
+        tau = rng.normal(0.0, 20.0, 6)
+        for m, d in zip(models, datas, strict=True):
+            d.ctrl[:] = tau
+            mujoco.mj_step(m, d)
+        assert datas[0].qpos.tobytes() == datas[1].qpos.tobytes()
+        assert datas[0].qvel.tobytes() == datas[1].qvel.tobytes()
+        touched += datas[0].ncon
+    assert touched > 0
+
+
 def test_the_sensors_read_what_the_contact_list_says(biped, monkeypatch):
     """Standing under a PD and a push: the run equals the contact list's, bit for bit."""
     q9, push = _standing_q9(biped), ExternalForce("torso", (60.0, 0.0), 0.05, 0.1)

@@ -23,7 +23,9 @@ velocities at state k), the state's record and checks, the controller,
 the push as ``J^T F`` at the torso frame origin (``mj_applyFT``, scaled by the
 step's overlap with its window), ``mj_step2`` (forces, constraint solve,
 integration), then the contact forces of that step (``mj_contactForce``,
-constant over the step).
+constant over the step), read from a contact sensor per corner that the compiled
+model adds to :attr:`MujocoSimulator.mjcf` (one read of ``sensordata``; MuJoCo's
+contact list only when a corner has several contacts or a new contact frame).
 
 What differs from the own engine, by nature: contacts are soft (a corner
 penetrates by an amount set by ``timeconst_s`` and ``dampratio``, and a landing
@@ -329,7 +331,8 @@ class MujocoSimulator:
     model, mujoco : mujoco.MjModel, module
         The compiled MuJoCo model and the module.
     mjcf : str
-        The model's MJCF text.
+        The robot's MJCF text (:func:`~twistwalk.sim.mjcf.mjcf_from_biped`); the compiled
+        ``model`` adds a contact sensor per corner (read by the run; no effect on the motion).
     check_error : float
         The largest difference to Pinocchio found by the check at build time.
     """
