@@ -103,6 +103,7 @@ KERNEL_SOURCES: tuple[str, ...] = (
     "sim/_kernels/layout.py",
     "sim/_kernels/linalg.py",
     "sim/_kernels/modes.py",
+    "sim/_kernels/mujoco_loop.py",
     "sim/_kernels/pgs.py",
     "sim/_kernels/stages.py",
     "sim/contact.py",

@@ -196,17 +196,28 @@ def test_user_check_ends_the_run(biped, start):
 
 # ----------------------------------------------------------------------------- the fast path
 class _ListedRun(me._MujocoRun):
-    """The per-step reading of the engine before its contact sensors (the reference).
+    """The per-step reading of the engine before its contact sensors and kernels (the reference).
 
-    The forces from MuJoCo's contact list (``mj_contactForce``), the feet and the
-    thresholds by :func:`~twistwalk.sim.events.fall_code` on arrays.
+    The forces from MuJoCo's contact list (``mj_contactForce``), the record and the
+    feet in Python, the thresholds by :func:`~twistwalk.sim.events.fall_code` on arrays.
     """
 
     def _contacts(self, k):
         self._contacts_listed(k)
 
+    def _observe(self, k, t):
+        self.q9[k], self.v9[k], self.energies[k] = self.qpos, self.qvel, self.energy
+        c = self.contact
+        c.step, c.time_s = k, t
+        xyz = self.data.site_xpos[self.sim._sites]
+        if self.site_xyz is None:
+            c._position[:], c._gap[:] = xyz[:, 0::2], xyz[:, 2]
+        self._feet(k, xyz.tolist())
+
     def _feet(self, k, xyz):
         self.pitch, self.touch = np.zeros(2), np.zeros(2, dtype=np.int64)
+        if not hasattr(self, "anchor"):
+            self.anchor = [math.nan, math.nan]
         active = self.contact._active
         for s, (hi, ti) in enumerate(self.sim._foot_corners):
             (hx, _, hz), (tx, _, tz) = xyz[hi], xyz[ti]
@@ -303,6 +314,26 @@ def test_the_featured_walk_is_the_contact_lists(biped, monkeypatch):
     _assert_same_runs(fast, ref)
     assert not fast.fell and (fast.external_force_N != 0).any()
     assert len(calls) <= 2
+
+
+def test_corner_sites_not_in_a_row_are_copied(biped, start):
+    """Sites that are not consecutive rows of site_xpos: copied at every state, same run."""
+    ctl = _pd(start[0])
+    sim = MujocoSimulator(biped, 1e-3)
+    view = sim.run(*start, 0.3, ctl, post_fall_s=0.05)
+    sim._site_rows = None
+    _assert_same_runs(sim.run(*start, 0.3, ctl, post_fall_s=0.05), view)
+
+
+def test_strided_torques_are_read_as_torques(biped, start):
+    """A non-contiguous float64 (6,) array from the controller: its values, not its memory."""
+    ctl = _pd(start[0])
+    plain = MujocoSimulator(biped, 1e-3).run(*start, 0.1, ctl)
+    strided = MujocoSimulator(biped, 1e-3).run(
+        *start, 0.1, lambda t, q, v, c: np.repeat(ctl(t, q, v, c), 2)[::2]
+    )
+    np.testing.assert_array_equal(strided.torque_Nm, plain.torque_Nm)
+    np.testing.assert_array_equal(strided.q9, plain.q9)
 
 
 # ----------------------------------------------------------------------------- errors

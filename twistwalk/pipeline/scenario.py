@@ -699,13 +699,19 @@ class _StanceFootCheck:
 
     def __init__(self, controller: WalkingController) -> None:
         self.ctl = controller
+        self._corners: dict[tuple[str, tuple[str, ...]], tuple[int, int]] = {}
 
     def __call__(self, t_s: float, q9: np.ndarray, v9: np.ndarray, contact: Any) -> str | None:
         side = self.ctl.stance
         pos = contact.position_m
         frames = contact.frames
-        heel, toe = pos[frames.index(f"{side}_heel")], pos[frames.index(f"{side}_toe")]
-        pitch = float(foot_pitch_from_corners(heel[0], heel[1], toe[0], toe[1]))
+        corners = self._corners.get((side, frames))
+        if corners is None:  # the stance foot's heel and toe rows, found once
+            corners = (frames.index(f"{side}_heel"), frames.index(f"{side}_toe"))
+            self._corners[(side, frames)] = corners
+        heel, toe = corners
+        xz = pos.item  # plain floats: numba's fast dispatch (every step)
+        pitch = foot_pitch_from_corners(xz(heel, 0), xz(heel, 1), xz(toe, 0), xz(toe, 1))
         if abs(pitch) > STANCE_FOOT_TIP_RAD and not self.ctl.in_impact_phase:
             return (
                 f"stance_foot_tipped: the {side} stance foot is pitched {pitch:.3f} rad "

@@ -55,10 +55,18 @@ import pinocchio as pin
 from twistwalk.errors import EngineUnavailableError, ParameterError, SimulationError
 from twistwalk.model.biped import Biped
 from twistwalk.model.conventions import CONTACT_FRAMES, SIDES
-from twistwalk.model.feet import foot_pitch_from_corners
 from twistwalk.sim._kernels.kinematics import trajectory_corners
 from twistwalk.sim._kernels.layout import NJ, NV
 from twistwalk.sim._kernels.modes import ContactMode
+from twistwalk.sim._kernels.mujoco_loop import (
+    FEET_SIZE,
+    MUJOCO_MAX_VALUE,
+    STATE_SIZE,
+    observe_state,
+    record_contacts,
+    store_torques,
+)
+from twistwalk.sim.contact_state import _compiled_entry
 from twistwalk.sim.events import FallDetector, describe_fall
 from twistwalk.sim.forces import ExternalForce
 from twistwalk.sim.mjcf import check_mjcf, mjcf_from_biped
@@ -80,10 +88,6 @@ __all__ = [
 MUJOCO_SOLVERS = ("Newton", "CG", "PGS")
 MUJOCO_CONES = ("pyramidal", "elliptic")
 MUJOCO_INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
-#: MuJoCo's mjMAXVAL: a control or an acceleration beyond it is zeroed or resets the data.
-MUJOCO_MAX_VALUE = 1e10
-#: The feet's pitch, the compiled definition's Python function (no dispatch for two scalars).
-_PITCH = foot_pitch_from_corners.py_func
 NONE, SEPARATE, STICK = int(ContactMode.NONE), int(ContactMode.SEPARATE), int(ContactMode.STICK)
 SLIDE_POS, SLIDE_NEG = int(ContactMode.SLIDE_POS), int(ContactMode.SLIDE_NEG)
 #: A loaded corner moving faster than this along the ground counts as sliding (m/s).
@@ -91,7 +95,6 @@ SLIDE_SPEED_M_S = 1e-3
 #: Each corner's MuJoCo contact sensor: the number of its contacts, the first one's force
 #: (contact frame, as ``mj_contactForce``), distance, normal and first tangent (11 numbers).
 _SENSOR_DATA = "found force dist normal tangent"
-_NO_FORCE = (0.0, 0.0)
 
 
 def _sensor_name(corner: str) -> str:
@@ -222,7 +225,7 @@ class MujocoContact:
     ``gap_m``, ``impulse_Ns``, ``touching``, ``foot_touching``, ``foot_flat``,
     ``touching_frames``). One object serves the whole run; the arrays are read-only
     views valid during the call (the corners' positions and heights may be views of
-    MuJoCo's site positions; the forces are written when read).
+    MuJoCo's site positions; the forces and loaded flags are written at every step).
     """
 
     def __init__(
@@ -240,7 +243,6 @@ class MujocoContact:
         self._dt_s = dt_s
         m = len(frames)
         self._force = np.zeros((m, 2))
-        self._pending: list[float] | None = None  # the last step's forces, not yet in _force
         self._active = np.zeros(m, dtype=bool)
         if site_xyz is None:  # own copies, written at every state
             self._position, self._gap = np.zeros((m, 2)), np.zeros(m)
@@ -250,12 +252,6 @@ class MujocoContact:
         self._views = {name: _readonly(getattr(self, f"_{name}"))
                        for name in ("force", "active", "position", "velocity", "gap")}  # fmt: skip
 
-    def _forces(self) -> np.ndarray:
-        if self._pending is not None:
-            self._force.flat[:] = self._pending
-            self._pending = None
-        return self._force
-
     @property
     def active(self) -> np.ndarray:
         """(m,) bool: whether each corner carried a positive normal force during the last step."""
@@ -264,13 +260,12 @@ class MujocoContact:
     @property
     def force_N(self) -> np.ndarray:
         """(m, 2) (normal, tangential +x) force on each corner during the last step (N)."""
-        self._forces()
         return self._views["force"]
 
     @property
     def impulse_Ns(self) -> np.ndarray:
         """(m, 2) the last step's impulse, ``force_N * dt_s`` (a new array)."""
-        return self._forces() * self._dt_s
+        return self._force * self._dt_s
 
     @property
     def position_m(self) -> np.ndarray:
@@ -453,9 +448,7 @@ class _MujocoRun:
                                      self.site_xyz)  # fmt: skip
         self._buffers()
         det = sim.fall_detector
-        limits = (math.inf,) * 4 if det is None else tuple(det.thresholds().tolist())
-        self.thresholds = None if det is None else limits[:2]  # hip height, torso pitch
-        self.foot_limits = limits[2:]  # slip, foot pitch
+        self.checked = det is not None  # the thresholds
         self.user_check = det.check if det is not None else None
         self.fell, self.fall_reason, self.fall_time = False, "", math.nan
         self.post_steps = 0
@@ -478,33 +471,52 @@ class _MujocoRun:
 
     def _buffers(self) -> None:
         n, m = self.n, len(self.sim.contact_frames)
-        self.q9 = np.zeros((n + 1, NV))
-        self.v9 = np.zeros((n + 1, NV))
-        self.energies = np.zeros((n + 1, 2))  # MuJoCo's (potential, kinetic)
+        #: per state: q9, v9, MuJoCo's (potential, kinetic) energy, the feet's slip
+        self.states = np.zeros((n + 1, STATE_SIZE))
+        self.q9, self.v9 = self.states[:, :NV], self.states[:, NV : 2 * NV]
+        self.energies = self.states[:, 2 * NV : 2 * NV + 2]
+        self.slip = self.states[:, 2 * NV + 2 :]
+        self.slip[:] = math.nan
         self.tau = np.zeros((n, NJ))
         #: per step: (normal, tangential) force of each corner, the listed corners' bits,
         #: the deepest penetration, the solver's iterations and its last gradient norm
         self.rec = np.zeros((n, 2 * m + 4))
         self.ext = np.zeros((n, len(self.forces), 2))
-        self.slip = np.full((n + 1, 2), np.nan)
-        self.anchor = [math.nan, math.nan]
-        self.foot_fall: tuple[int, float] | None = None
-        self.loaded = 0  # the corners loaded during the last step, one bit each
-        self.active_bits = range(m)
         self.zero_row = [0.0] * (2 * m)
-        #: the contact frames seen (9 numbers) by their first 6; the last one seen
+        #: the contact frames seen (9 numbers), by their first 6; as rows for the kernel
         self.frames: dict[tuple[float, ...], list[float]] = {}
-        self.frame = [math.nan] * 9
+        det, c = self.sim.fall_detector, self.contact
+        thresholds = np.array([-math.inf] + [math.inf] * 3) if det is None else det.thresholds()
+        #: the corner sites' positions: MuJoCo's rows, or a copy made at every state
+        self.sites = self.site_xyz if self.site_xyz is not None else np.zeros((m, 3))
+        feet = np.zeros(FEET_SIZE)
+        feet[4:6] = math.nan  # no foot flat yet
+        feet[6:] = thresholds
+        corners = tuple(i for pair in self.sim._foot_corners for i in pair)
+        #: the kernels' arguments after the step index (the same objects every step)
+        self.observe_args = (self.qpos, self.qvel, self.energy, self.sites, corners,
+                             self.states, c._active, feet)  # fmt: skip
+        self.torque_args = (self.ctrl, self.tau)
+        self._contact_args(np.zeros((0, 9)))
+        self.observe_kernel: Any = observe_state  # then its compiled entry point
+        self.contact_kernel: Any = record_contacts
+        self.torque_kernel: Any = store_torques
+        self.fall_code = (0, 0.0)
         self.zero_tau = np.zeros(NJ)
         self.force_local = np.zeros(6)
         self.vel6 = np.zeros(6)
         self.site_obj = self.mj.mjtObj.mjOBJ_SITE
 
+    def _contact_args(self, frames: np.ndarray) -> None:
+        c = self.contact
+        self.contact_args = (self.sensors, self.sim._sensor_adr, frames, self.rec, self.niter,
+                             self.gradient, c._active, c._force)  # fmt: skip
+
     # ------------------------------------------------------------------ the loop
     def loop(self, on_step) -> SimResult:
         mj, model, d = self.mj, self.sim.model, self.data
         step1, step2, h, t0 = mj.mj_step1, mj.mj_step2, self.h, self.t0_s
-        ctrl, tau_rec, push_steps = self.ctrl, self.tau, self.push_steps
+        push_steps = self.push_steps
         n_done, stop_at = self.n, self.n
         for k in range(self.n + 1):
             t = t0 + k * h
@@ -515,9 +527,7 @@ class _MujocoRun:
             if k == self.n or (self.fell and k >= stop_at):
                 n_done = k
                 break
-            tau = self._torques(k, t)
-            ctrl[:] = tau
-            tau_rec[k] = tau
+            self._torques(k, t)
             if self.pushed or k in push_steps:
                 self._push(k)
             step2(model, d)
@@ -535,17 +545,18 @@ class _MujocoRun:
         return self._result(n_done)
 
     def _observe(self, k: int, t: float) -> None:
-        """Record state k: q9, v9, the energies; the corner sites' kinematics, the feet."""
-        self.q9[k], self.v9[k], self.energies[k] = self.qpos, self.qvel, self.energy
+        """Record state k (q9, v9, the energies), the feet (:func:`observe_state`)."""
         c = self.contact
         c.step, c.time_s = k, t
-        if self.site_xyz is not None:  # the contact's views are MuJoCo's site rows
-            xyz = self.site_xyz.tolist()
+        if self.site_xyz is None:  # the contact's own copies of the corner sites
+            self.sites[:] = xyz = self.data.site_xpos[self.sim._sites]
+            c._position[:], c._gap[:] = xyz[:, 0::2], xyz[:, 2]
+        args = self.observe_args
+        if self.observe_kernel is observe_state:
+            self.fall_code = observe_state(k, *args)
+            self.observe_kernel = _compiled_entry(observe_state, (k, *args))
         else:
-            xyz = self.data.site_xpos[self.sim._sites].tolist()
-            c._position[:] = [(x, z) for x, _, z in xyz]
-            c._gap[:] = [z for _, _, z in xyz]
-        self._feet(k, xyz)
+            self.fall_code = self.observe_kernel(k, *args)
 
     def _site_velocities(self, out: np.ndarray) -> None:
         """Write the corner sites' (x, z) velocities at the current state into ``out``."""
@@ -554,76 +565,45 @@ class _MujocoRun:
             mj.mj_objectVelocity(model, d, self.site_obj, sid, vel6, 0)
             out[i, 0], out[i, 1] = vel6[3], vel6[5]
 
-    def _feet(self, k: int, xyz: list[list[float]]) -> None:
-        """Foot pitch and the slip of a flat foot (as the own engine's ``_update_feet``).
-
-        With their fall checks (:func:`~twistwalk.sim.events.fall_code`'s order: the
-        slips, then the pitches of the touching feet): ``self.foot_fall`` is the first
-        violated one, ``(code, value)``, or None.
-        """
-        anchor, loaded = self.anchor, self.loaded
-        slip_max, rotation_max = self.foot_limits
-        slip_fall = pitch_fall = None
-        for s, (hi, ti) in enumerate(self.sim._foot_corners):
-            ah, at = loaded >> hi & 1, loaded >> ti & 1
-            if not (ah or at):  # the pitch of a foot in the air is not checked
-                anchor[s] = math.nan
-                continue
-            (hx, _, hz), (tx, _, tz) = xyz[hi], xyz[ti]
-            pitch = _PITCH(hx, hz, tx, tz)
-            if pitch_fall is None and abs(pitch) > rotation_max:
-                pitch_fall = (5 + s, pitch)
-            if ah and at:
-                if anchor[s] != anchor[s]:
-                    anchor[s] = hx
-                self.slip[k, s] = slip = abs(hx - anchor[s])
-                if slip_fall is None and slip > slip_max:
-                    slip_fall = (3 + s, slip)
-            else:
-                anchor[s] = math.nan
-        self.foot_fall = slip_fall or pitch_fall
-
     def _checks(self, k: int, t: float) -> bool:
         """Run the user check, then the thresholds; return whether a fall starts at state k.
 
-        The thresholds in :func:`~twistwalk.sim.events.fall_code`'s order, in scalars.
+        The thresholds' first violation is :meth:`_observe`'s
+        (:func:`~twistwalk.sim.events.fall_code`).
         """
         if self.user_check is not None:
             reason = self.user_check(t, self.qpos.copy(), self.qvel.copy(), self.contact)
             if reason:
                 return self._fall(str(reason), t)
-        if self.thresholds is None:
+        code, value = self.fall_code
+        if code == 0 or not self.checked:
             return False
-        hip_min, pitch_max = self.thresholds
-        _, hip, pitch = self.qpos[:3].tolist()
-        if hip < hip_min:
-            fall = (1, hip)
-        elif abs(pitch) > pitch_max:
-            fall = (2, pitch)
-        elif self.foot_fall is not None:
-            fall = self.foot_fall
-        else:
-            return False
-        return self._fall(describe_fall(*fall, self.sim.fall_detector), t)
+        return self._fall(describe_fall(code, value, self.sim.fall_detector), t)
 
     def _fall(self, reason: str, t: float) -> bool:
         self.fell, self.fall_reason, self.fall_time = True, reason, t
         return True
 
-    def _torques(self, k: int, t: float) -> np.ndarray:
+    def _torques(self, k: int, t: float) -> None:
+        """Get the torques at state k, check them, write them to ``ctrl`` and the record."""
         if self.controller is None:
-            return self.zero_tau
-        tau = self.controller(t, self.qpos.copy(), self.qvel.copy(), self.contact)
-        if type(tau) is not np.ndarray or tau.dtype != np.float64 or tau.shape != (NJ,):
-            tau = _checked_torques(tau, k, t)
-        for x in tau.tolist():
-            if not abs(x) < MUJOCO_MAX_VALUE:  # NaN fails too
-                raise SimulationError(
-                    f"at step {k} (t = {t:.6g} s): torques {tau} are not finite or beyond "
-                    f"MuJoCo's {MUJOCO_MAX_VALUE:g} (MuJoCo would zero every control silently)",
-                    k, t,
-                )  # fmt: skip
-        return tau
+            tau = self.zero_tau
+        else:
+            tau = self.controller(t, self.qpos.copy(), self.qvel.copy(), self.contact)
+            if (type(tau) is not np.ndarray or tau.dtype != np.float64 or tau.shape != (NJ,)
+                    or not tau.flags.c_contiguous):  # fmt: skip
+                tau = _checked_torques(tau, k, t)
+        if self.torque_kernel is store_torques:
+            ok = store_torques(k, tau, *self.torque_args)
+            self.torque_kernel = _compiled_entry(store_torques, (k, tau, *self.torque_args))
+        else:
+            ok = self.torque_kernel(k, tau, *self.torque_args)
+        if not ok:
+            raise SimulationError(
+                f"at step {k} (t = {t:.6g} s): torques {tau} are not finite or beyond "
+                f"MuJoCo's {MUJOCO_MAX_VALUE:g} (MuJoCo would zero every control silently)",
+                k, t,
+            )  # fmt: skip
 
     def _push(self, k: int) -> None:
         """``qfrc_applied`` = the external forces of step k at the torso origin (J^T F)."""
@@ -645,33 +625,18 @@ class _MujocoRun:
 
         Per corner with a contact: the force in the contact frame and the frame's normal
         and first tangent; the frame's second tangent is that of the same two rows seen
-        in the contact list. A corner with several contacts, or a frame not seen before,
-        takes the step to the contact list (:meth:`_contacts_listed`).
+        in the contact list (:func:`record_contacts`). A corner with several contacts,
+        or a frame not seen before, takes the step to the contact list
+        (:meth:`_contacts_listed`).
         """
-        sd, f, rows = self.sensors.tolist(), self.frame, self.frame[:6]
-        row: list[float] = []
-        listed = loaded = 0
-        deepest = 0.0
-        for i, a in enumerate(self.sim._sensor_adr):
-            found = sd[a]
-            if found == 0.0:
-                row += _NO_FORCE
-                continue
-            if found != 1.0:
-                return self._contacts_listed(k)
-            if sd[a + 5 : a + 11] != rows:  # another frame: one seen in the list, or the list
-                rows = sd[a + 5 : a + 11]
-                if (f := self.frames.get(tuple(rows))) is None:
-                    return self._contacts_listed(k)
-            f0, f1, f2, dist = sd[a + 1 : a + 5]
-            fn = 0.0 + (f[2] * f0 + f[5] * f1 + f[8] * f2)
-            row += (fn, 0.0 + (f[0] * f0 + f[3] * f1 + f[6] * f2))
-            listed |= 1 << i
-            if fn > 0.0:
-                loaded |= 1 << i
-            if -dist > deepest:  # max(deepest, -dist)
-                deepest = -dist
-        self._record_step(k, row, listed, loaded, deepest)
+        args = self.contact_args
+        if self.contact_kernel is record_contacts:
+            declined = record_contacts(k, *args)
+            self.contact_kernel = _compiled_entry(record_contacts, (k, *args))
+        else:
+            declined = self.contact_kernel(k, *args)
+        if declined:
+            self._contacts_listed(k)
 
     def _contacts_listed(self, k: int) -> None:
         """Step k's corner forces from MuJoCo's contact list (``mj_contactForce``)."""
@@ -695,7 +660,7 @@ class _MujocoRun:
             mj.mj_contactForce(model, d, i, fl)
             f0, f1, f2 = fl[0], fl[1], fl[2]
             f = frames[i]  # rows: normal, tangent 1, tangent 2 (world)
-            self.frames[tuple(f[:6])] = self.frame = f
+            self.frames[tuple(f[:6])] = f
             row[2 * corner] += sign * (f[2] * f0 + f[5] * f1 + f[8] * f2)
             row[2 * corner + 1] += sign * (f[0] * f0 + f[3] * f1 + f[6] * f2)
         loaded = sum(1 << i for i, fn in enumerate(row[0::2]) if fn > 0.0)
@@ -706,14 +671,14 @@ class _MujocoRun:
         """Record step k's contact row and solver statistics; update the contact view."""
         niter = self.niter[0]
         self.rec[k] = (*row, listed, deepest, niter, self.gradient[niter - 1] if niter else 0.0)
-        self.contact._pending = row
-        if loaded != self.loaded:
-            self.loaded = loaded
-            self.contact._active[:] = [loaded >> i & 1 for i in range(len(self.active_bits))]
+        c = self.contact
+        c._force.flat[:] = row
+        c._active[:] = [loaded >> i & 1 for i in range(len(c.frames))]
+        self._contact_args(np.array(list(self.frames.values())))  # the frames seen, as rows
 
     def _result(self, n: int) -> SimResult:
         nan = np.full(n, np.nan)
-        q9, v9 = self.q9[: n + 1], self.v9[: n + 1]
+        q9, v9 = self.q9[: n + 1].copy(), self.v9[: n + 1].copy()  # C arrays
         m = len(self.sim.contact_frames)
         pos, vel = np.zeros((n + 1, m, 2)), np.zeros((n + 1, m, 2))
         trajectory_corners(q9, v9, self.sim.sim_model, pos, vel)
@@ -729,8 +694,8 @@ class _MujocoRun:
         return SimResult(
             dt_s=self.h,
             time_s=self.t0_s + self.h * np.arange(n + 1),
-            q9=q9.copy(),
-            v9=v9.copy(),
+            q9=q9,
+            v9=v9,
             torque_Nm=self.tau[:n].copy(),
             contact_frames=self.sim.contact_frames,
             contact_impulse_Ns=force * self.h,
