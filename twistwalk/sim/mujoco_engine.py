@@ -23,7 +23,9 @@ velocities at state k), the state's record and checks, the controller,
 the push as ``J^T F`` at the torso frame origin (``mj_applyFT``, scaled by the
 step's overlap with its window), ``mj_step2`` (forces, constraint solve,
 integration), then the contact forces of that step (``mj_contactForce``,
-constant over the step).
+constant over the step), read from a contact sensor per corner that the compiled
+model adds to :attr:`MujocoSimulator.mjcf` (one read of ``sensordata``; MuJoCo's
+contact list only when a corner has several contacts or a new contact frame).
 
 What differs from the own engine, by nature: contacts are soft (a corner
 penetrates by an amount set by ``timeconst_s`` and ``dampratio``, and a landing
@@ -53,15 +55,25 @@ import pinocchio as pin
 from twistwalk.errors import EngineUnavailableError, ParameterError, SimulationError
 from twistwalk.model.biped import Biped
 from twistwalk.model.conventions import CONTACT_FRAMES, SIDES
-from twistwalk.model.feet import foot_pitch_from_corners
 from twistwalk.sim._kernels.kinematics import trajectory_corners
 from twistwalk.sim._kernels.layout import NJ, NV
 from twistwalk.sim._kernels.modes import ContactMode
-from twistwalk.sim.events import FallDetector, describe_fall, fall_code
+from twistwalk.sim._kernels.mujoco_loop import (
+    FEET_SIZE,
+    MUJOCO_MAX_VALUE,
+    STATE_SIZE,
+    observe_state,
+    record_contacts,
+    store_torques,
+)
+from twistwalk.sim.contact_state import _compiled_entry
+from twistwalk.sim.events import FallDetector, describe_fall
+from twistwalk.sim.forces import ExternalForce
 from twistwalk.sim.mjcf import check_mjcf, mjcf_from_biped
 from twistwalk.sim.options import DEFAULT_DT_S, DEFAULT_FRICTION, SimOptions
 from twistwalk.sim.result import SimResult
 from twistwalk.sim.simmodel import build_sim_model
+from twistwalk.sim.stepper import _checked_torques, _initial
 
 __all__ = [
     "MUJOCO_CONES",
@@ -76,14 +88,33 @@ __all__ = [
 MUJOCO_SOLVERS = ("Newton", "CG", "PGS")
 MUJOCO_CONES = ("pyramidal", "elliptic")
 MUJOCO_INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
-#: MuJoCo's mjMAXVAL: a control or an acceleration beyond it is zeroed or resets the data.
-MUJOCO_MAX_VALUE = 1e10
-#: The feet's pitch, the compiled definition's Python function (no dispatch for two scalars).
-_PITCH = foot_pitch_from_corners.py_func
 NONE, SEPARATE, STICK = int(ContactMode.NONE), int(ContactMode.SEPARATE), int(ContactMode.STICK)
 SLIDE_POS, SLIDE_NEG = int(ContactMode.SLIDE_POS), int(ContactMode.SLIDE_NEG)
 #: A loaded corner moving faster than this along the ground counts as sliding (m/s).
 SLIDE_SPEED_M_S = 1e-3
+#: Each corner's MuJoCo contact sensor: the number of its contacts, the first one's force
+#: (contact frame, as ``mj_contactForce``), distance, normal and first tangent (11 numbers).
+_SENSOR_DATA = "found force dist normal tangent"
+
+
+def _sensor_name(corner: str) -> str:
+    return f"twistwalk_contact_{corner}"
+
+
+def _with_contact_sensors(mjcf: str, corners: Sequence[str]) -> str:
+    """Return the MJCF with a contact sensor per corner geom (read every step; no effect on motion).
+
+    A sensor naming only ``geom2`` matches every contact of that corner, its normal turned
+    to point at the corner, so the sensor's numbers are the contact list's, with the signs
+    of the engine's sum (corner second: as listed; first: the frame's normal and tangent
+    and the force's second tangent negated).
+    """
+    sensors = "".join(
+        f'<contact name="{_sensor_name(c)}" geom2="{c}" num="1" data="{_SENSOR_DATA}"/>'
+        for c in corners
+    )
+    head, tail = mjcf.rsplit("</mujoco>", 1)
+    return f"{head}  <sensor>{sensors}</sensor>\n</mujoco>{tail}"
 
 
 def import_mujoco() -> Any:
@@ -158,8 +189,11 @@ class MujocoOptions:
                 raise ParameterError(
                     f"MujocoOptions.{name}={getattr(self, name)!r} must be one of {list(allowed)}"
                 )
-        if not (isinstance(self.start_depth_m, (int, float)) and not isinstance(
-                self.start_depth_m, bool) and 0.0 <= self.start_depth_m < 0.01):
+        if not (
+            isinstance(self.start_depth_m, (int, float))
+            and not isinstance(self.start_depth_m, bool)
+            and 0.0 <= self.start_depth_m < 0.01
+        ):
             raise ParameterError(
                 f"MujocoOptions.start_depth_m={self.start_depth_m!r} must be a number in "
                 "[0, 0.01) m"
@@ -190,10 +224,17 @@ class MujocoContact:
     :class:`~twistwalk.sim.contact_state.ContactState` (``position_m``, ``velocity_m_s``,
     ``gap_m``, ``impulse_Ns``, ``touching``, ``foot_touching``, ``foot_flat``,
     ``touching_frames``). One object serves the whole run; the arrays are read-only
-    views valid during the call.
+    views valid during the call (the corners' positions and heights may be views of
+    MuJoCo's site positions; the forces and loaded flags are written at every step).
     """
 
-    def __init__(self, frames: tuple[str, ...], dt_s: float, velocity_fn: Any = None) -> None:
+    def __init__(
+        self,
+        frames: tuple[str, ...],
+        dt_s: float,
+        velocity_fn: Any = None,
+        site_xyz: np.ndarray | None = None,
+    ) -> None:
         self.frames = frames
         self._velocity_fn = velocity_fn
         self._index = {name: i for i, name in enumerate(frames)}
@@ -203,9 +244,11 @@ class MujocoContact:
         m = len(frames)
         self._force = np.zeros((m, 2))
         self._active = np.zeros(m, dtype=bool)
-        self._position = np.zeros((m, 2))
+        if site_xyz is None:  # own copies, written at every state
+            self._position, self._gap = np.zeros((m, 2)), np.zeros(m)
+        else:  # views of MuJoCo's (m, 3) corner site positions: current at every state
+            self._position, self._gap = site_xyz[:, 0::2], site_xyz[:, 2]
         self._velocity = np.zeros((m, 2))
-        self._gap = np.zeros(m)
         self._views = {name: _readonly(getattr(self, f"_{name}"))
                        for name in ("force", "active", "position", "velocity", "gap")}  # fmt: skip
 
@@ -283,7 +326,8 @@ class MujocoSimulator:
     model, mujoco : mujoco.MjModel, module
         The compiled MuJoCo model and the module.
     mjcf : str
-        The model's MJCF text.
+        The robot's MJCF text (:func:`~twistwalk.sim.mjcf.mjcf_from_biped`); the compiled
+        ``model`` adds a contact sensor per corner (read by the run; no effect on the motion).
     check_error : float
         The largest difference to Pinocchio found by the check at build time.
     """
@@ -305,7 +349,9 @@ class MujocoSimulator:
         self.biped, self.dt_s, self.fall_detector = biped, float(dt_s), fall_detector
         self.contact_frames = CONTACT_FRAMES
         self.mjcf = mjcf_from_biped(biped, self.dt_s, self.options)
-        self.model = self.mujoco.MjModel.from_xml_string(self.mjcf)
+        self.model = self.mujoco.MjModel.from_xml_string(
+            _with_contact_sensors(self.mjcf, self.contact_frames)
+        )
         rng = np.random.default_rng(2024)
         self.check_error = check_mjcf(
             self.mujoco, self.model, biped, rng.uniform(-0.6, 0.6, (3, NV)),
@@ -314,17 +360,21 @@ class MujocoSimulator:
         # the own engine's planar corner kinematics, for the record (one definition)
         sim_opts = SimOptions(dt_s=self.dt_s, fall_detector=None)
         self.sim_model = build_sim_model(pin.Model(biped.floating_model), sim_opts)
-        obj = self.mujoco.mjtObj
-        self._sites = [self.mujoco.mj_name2id(self.model, obj.mjOBJ_SITE, n)
-                       for n in self.contact_frames]  # fmt: skip
-        self._site_xz = np.array([[3 * sid, 3 * sid + 2] for sid in self._sites]).ravel()
+        obj, name2id, model = self.mujoco.mjtObj, self.mujoco.mj_name2id, self.model
+        self._sites = [name2id(model, obj.mjOBJ_SITE, n) for n in self.contact_frames]
+        s0, m = self._sites[0], len(self._sites)
+        #: the corner sites are consecutive (as mjcf_from_biped writes them): their rows of
+        #: site_xpos are one view; else None (copied at every state)
+        self._site_rows = slice(s0, s0 + m) if self._sites == list(range(s0, s0 + m)) else None
         index = {n: i for i, n in enumerate(self.contact_frames)}
         self._foot_corners = tuple((index[f"{s}_heel"], index[f"{s}_toe"]) for s in SIDES)
-        self._geom_corner = {
-            self.mujoco.mj_name2id(self.model, self.mujoco.mjtObj.mjOBJ_GEOM, n): i
-            for i, n in enumerate(self.contact_frames)
-        }
-        self._torso = self.mujoco.mj_name2id(self.model, self.mujoco.mjtObj.mjOBJ_BODY, "torso")
+        self._geom_corner = {name2id(model, obj.mjOBJ_GEOM, n): i
+                             for i, n in enumerate(self.contact_frames)}  # fmt: skip
+        self._sensor_adr = tuple(
+            int(model.sensor_adr[name2id(model, obj.mjOBJ_SENSOR, _sensor_name(n))])
+            for n in self.contact_frames
+        )
+        self._torso = name2id(model, obj.mjOBJ_BODY, "torso")
 
     def metadata(self) -> dict[str, Any]:
         """JSON-ready settings of the engine (``SimResult.metadata``)."""
@@ -367,78 +417,122 @@ class MujocoSimulator:
 
 
 class _MujocoRun:
-    """One run of a :class:`MujocoSimulator`: its buffers and the per-step work."""
+    """One run of a :class:`MujocoSimulator`: its buffers and the per-step work.
+
+    MuJoCo's arrays of fixed size (``qpos``, ``qvel``, ``ctrl``, ``site_xpos``,
+    ``energy``, ``sensordata``, the solver statistics) keep their buffers for the
+    data's life: they are read once as views. Per step, what the contact list would
+    give is read from the corners' contact sensors (one ``sensordata`` read; the
+    contact list only when a corner has several contacts or a contact frame not seen
+    before); the record is one preallocated row per step, split into the result's
+    arrays after the run.
+    """
 
     def __init__(self, sim: MujocoSimulator, q9_0, v9_0, duration_s, controller, forces, t0_s):
-        from twistwalk.sim.stepper import ExternalForce, _initial
-
         self.sim, self.mj, self.h, self.t0_s = sim, sim.mujoco, sim.dt_s, float(t0_s)
         self.n = int(round(duration_s / self.h))
-        self.data = self.mj.MjData(sim.model)
-        self.data.qpos[:] = _initial(q9_0, "q9_0", t0_s)
-        self.data.qpos[1] -= sim.options.start_depth_m  # the stance corners carry load
-        self.data.time = self.t0_s  # MuJoCo's clock: a reset of the data shows as time 0
-        self.data.qvel[:] = _initial(v9_0, "v9_0", t0_s)
+        self.data = d = self.mj.MjData(sim.model)
+        d.qpos[:] = _initial(q9_0, "q9_0", t0_s)
+        d.qpos[1] -= sim.options.start_depth_m  # the stance corners carry load
+        d.time = self.t0_s  # MuJoCo's clock: a reset of the data shows as time 0
+        d.qvel[:] = _initial(v9_0, "v9_0", t0_s)
+        self.qpos, self.qvel, self.ctrl, self.qfrc = d.qpos, d.qvel, d.ctrl, d.qfrc_applied
+        self.qpos_ro, self.qvel_ro = _readonly(d.qpos), _readonly(d.qvel)
+        self.energy, self.sensors = d.energy, d.sensordata
+        self.niter, self.gradient = d.solver_niter, d.solver.gradient
+        rows = sim._site_rows
+        self.site_xyz = d.site_xpos[rows] if rows is not None else None
         self.controller = controller
+        self._forces(forces)
+        self.contact = MujocoContact(sim.contact_frames, self.h, self._site_velocities,
+                                     self.site_xyz)  # fmt: skip
+        self._buffers()
+        det = sim.fall_detector
+        self.checked = det is not None  # the thresholds
+        self.user_check = det.check if det is not None else None
+        self.fell, self.fall_reason, self.fall_time = False, "", math.nan
+        self.post_steps = 0
+
+    def _forces(self, forces: Sequence[Any]) -> None:
+        """Check the external forces; their weights and the steps they act in."""
         for f in forces:
             if not isinstance(f, ExternalForce):
                 raise ParameterError(f"external_forces must hold ExternalForce, got {f!r}")
             if f.frame != "torso":
                 raise SimulationError(
-                    f"at step 0 (t = {t0_s} s): the MuJoCo engine applies external forces at "
-                    f"the torso frame only, got {f.frame!r}", 0, t0_s,
+                    f"at step 0 (t = {self.t0_s} s): the MuJoCo engine applies external forces "
+                    f"at the torso frame only, got {f.frame!r}", 0, self.t0_s,
                 )  # fmt: skip
         self.forces = tuple(forces)
         self.weights = np.array([f.weights(self.t0_s, self.h, self.n) for f in self.forces])
-        self.contact = MujocoContact(sim.contact_frames, self.h, self._site_velocities)
-        m = len(sim.contact_frames)
-        n = self.n
-        self.q9 = np.zeros((n + 1, NV))
-        self.v9 = np.zeros((n + 1, NV))
+        on = (self.weights > 0.0).any(axis=0) if self.forces else np.zeros(0, dtype=bool)
+        self.push_steps = frozenset(np.flatnonzero(on).tolist())
+        self.pushed = False  # qfrc_applied holds a push of the last step
+
+    def _buffers(self) -> None:
+        n, m = self.n, len(self.sim.contact_frames)
+        #: per state: q9, v9, MuJoCo's (potential, kinetic) energy, the feet's slip
+        self.states = np.zeros((n + 1, STATE_SIZE))
+        self.q9, self.v9 = self.states[:, :NV], self.states[:, NV : 2 * NV]
+        self.energies = self.states[:, 2 * NV : 2 * NV + 2]
+        self.slip = self.states[:, 2 * NV + 2 :]
+        self.slip[:] = math.nan
         self.tau = np.zeros((n, NJ))
-        self.impulse = np.zeros((n, m, 2))
-        self.mode = np.full((n, m), int(ContactMode.NONE), dtype=np.int8)
-        self.cand = np.zeros(n, dtype=np.int64)
-        self.iters = np.zeros(n, dtype=np.int64)
-        self.resid = np.zeros(n)
-        self.penetration = np.zeros(n)
+        #: per step: (normal, tangential) force of each corner, the listed corners' bits,
+        #: the deepest penetration, the solver's iterations and its last gradient norm
+        self.rec = np.zeros((n, 2 * m + 4))
         self.ext = np.zeros((n, len(self.forces), 2))
-        self.ke = np.zeros(n + 1)
-        self.pe = np.zeros(n + 1)
-        self.slip = np.full((n + 1, 2), np.nan)
-        self.anchor = np.full(2, np.nan)
-        det = sim.fall_detector
-        self.thresholds = det.thresholds() if det is not None else None
-        self.user_check = det.check if det is not None else None
-        self.fell, self.fall_reason, self.fall_time = False, "", math.nan
-        self.post_steps = 0
+        self.zero_row = [0.0] * (2 * m)
+        #: the contact frames seen (9 numbers), by their first 6; as rows for the kernel
+        self.frames: dict[tuple[float, ...], list[float]] = {}
+        det, c = self.sim.fall_detector, self.contact
+        thresholds = np.array([-math.inf] + [math.inf] * 3) if det is None else det.thresholds()
+        #: the corner sites' positions: MuJoCo's rows, or a copy made at every state
+        self.sites = self.site_xyz if self.site_xyz is not None else np.zeros((m, 3))
+        feet = np.zeros(FEET_SIZE)
+        feet[4:6] = math.nan  # no foot flat yet
+        feet[6:] = thresholds
+        corners = tuple(i for pair in self.sim._foot_corners for i in pair)
+        #: the kernels' arguments after the step index (the same objects every step)
+        self.observe_args = (self.qpos, self.qvel, self.energy, self.sites, corners,
+                             self.states, c._active, feet)  # fmt: skip
+        self.torque_args = (self.ctrl, self.tau)
+        self._contact_args(np.zeros((0, 9)))
+        self.observe_kernel: Any = observe_state  # then its compiled entry point
+        self.contact_kernel: Any = record_contacts
+        self.torque_kernel: Any = store_torques
+        self.fall_code = (0, 0.0)
         self.zero_tau = np.zeros(NJ)
         self.force_local = np.zeros(6)
         self.vel6 = np.zeros(6)
-        self.pitch = np.zeros(2)
-        self.touch = np.zeros(2, dtype=np.int64)
         self.site_obj = self.mj.mjtObj.mjOBJ_SITE
+
+    def _contact_args(self, frames: np.ndarray) -> None:
+        c = self.contact
+        self.contact_args = (self.sensors, self.sim._sensor_adr, frames, self.rec, self.niter,
+                             self.gradient, c._active, c._force)  # fmt: skip
 
     # ------------------------------------------------------------------ the loop
     def loop(self, on_step) -> SimResult:
         mj, model, d = self.mj, self.sim.model, self.data
+        step1, step2, h, t0 = mj.mj_step1, mj.mj_step2, self.h, self.t0_s
+        push_steps = self.push_steps
         n_done, stop_at = self.n, self.n
         for k in range(self.n + 1):
-            t = self.t0_s + k * self.h
-            mj.mj_step1(model, d)
+            t = t0 + k * h
+            step1(model, d)
             self._observe(k, t)
             if not self.fell and self._checks(k, t):
                 stop_at = min(self.n, k + self.post_steps)
             if k == self.n or (self.fell and k >= stop_at):
                 n_done = k
                 break
-            tau = self._torques(k, t)
-            d.ctrl[:] = tau
-            self.tau[k] = tau
-            self._push(k)
-            mj.mj_step2(model, d)
+            self._torques(k, t)
+            if self.pushed or k in push_steps:
+                self._push(k)
+            step2(model, d)
             self._contacts(k)
-            if d.time < t + 0.5 * self.h:  # a bad acceleration: MuJoCo reset the data (time 0)
+            if d.time < t + 0.5 * h:  # a bad acceleration: MuJoCo reset the data (time 0)
                 if self.fell:
                     n_done = k
                     break
@@ -447,19 +541,22 @@ class _MujocoRun:
                     "acceleration (mjWARN_BADQACC) and reset the state", k, t,
                 )  # fmt: skip
             if on_step is not None:
-                on_step(k + 1, t + self.h, _readonly(d.qpos), _readonly(d.qvel))
+                on_step(k + 1, t + h, self.qpos_ro, self.qvel_ro)
         return self._result(n_done)
 
     def _observe(self, k: int, t: float) -> None:
-        """Record state k: q9, v9, the corner sites' kinematics, energies, the feet."""
-        d, c = self.data, self.contact
-        self.q9[k], self.v9[k] = d.qpos, d.qvel
-        pos = c._position  # the corner sites (checked against Pinocchio's corners)
-        pos.flat[:] = d.site_xpos.flat[self.sim._site_xz]
-        c._gap[:] = pos[:, 1]
+        """Record state k (q9, v9, the energies), the feet (:func:`observe_state`)."""
+        c = self.contact
         c.step, c.time_s = k, t
-        self.pe[k], self.ke[k] = d.energy[0], d.energy[1]
-        self._feet(k)
+        if self.site_xyz is None:  # the contact's own copies of the corner sites
+            self.sites[:] = xyz = self.data.site_xpos[self.sim._sites]
+            c._position[:], c._gap[:] = xyz[:, 0::2], xyz[:, 2]
+        args = self.observe_args
+        if self.observe_kernel is observe_state:
+            self.fall_code = observe_state(k, *args)
+            self.observe_kernel = _compiled_entry(observe_state, (k, *args))
+        else:
+            self.fall_code = self.observe_kernel(k, *args)
 
     def _site_velocities(self, out: np.ndarray) -> None:
         """Write the corner sites' (x, z) velocities at the current state into ``out``."""
@@ -468,76 +565,85 @@ class _MujocoRun:
             mj.mj_objectVelocity(model, d, self.site_obj, sid, vel6, 0)
             out[i, 0], out[i, 1] = vel6[3], vel6[5]
 
-    def _feet(self, k: int) -> None:
-        """Foot pitch and the slip of a flat foot (as the own engine's ``_update_feet``)."""
-        pos, anchor = self.contact._position.tolist(), self.anchor
-        active = self.contact._active.tolist()
-        pitch = _PITCH
-        for s, (hi, ti) in enumerate(self.sim._foot_corners):
-            (hx, hz), (tx, tz) = pos[hi], pos[ti]
-            self.pitch[s] = pitch(hx, hz, tx, tz)
-            ah, at = active[hi], active[ti]
-            self.touch[s] = 1 if (ah or at) else 0
-            if ah and at:
-                if anchor[s] != anchor[s]:
-                    anchor[s] = hx
-                self.slip[k, s] = abs(hx - anchor[s])
-            else:
-                anchor[s] = math.nan
-
     def _checks(self, k: int, t: float) -> bool:
-        """Run the user check, then the thresholds; return whether a fall starts at state k."""
+        """Run the user check, then the thresholds; return whether a fall starts at state k.
+
+        The thresholds' first violation is :meth:`_observe`'s
+        (:func:`~twistwalk.sim.events.fall_code`).
+        """
         if self.user_check is not None:
-            reason = self.user_check(t, self.q9[k].copy(), self.v9[k].copy(), self.contact)
+            reason = self.user_check(t, self.qpos.copy(), self.qvel.copy(), self.contact)
             if reason:
                 return self._fall(str(reason), t)
-        if self.thresholds is None:
+        code, value = self.fall_code
+        if code == 0 or not self.checked:
             return False
-        code, value = fall_code(self.q9[k], self.pitch, self.touch, self.slip[k], self.thresholds)
-        if code > 0:
-            return self._fall(describe_fall(code, value, self.sim.fall_detector), t)
-        return False
+        return self._fall(describe_fall(code, value, self.sim.fall_detector), t)
 
     def _fall(self, reason: str, t: float) -> bool:
         self.fell, self.fall_reason, self.fall_time = True, reason, t
         return True
 
-    def _torques(self, k: int, t: float) -> np.ndarray:
-        from twistwalk.sim.stepper import _checked_torques
-
+    def _torques(self, k: int, t: float) -> None:
+        """Get the torques at state k, check them, write them to ``ctrl`` and the record."""
         if self.controller is None:
-            return self.zero_tau
-        tau = self.controller(t, self.q9[k].copy(), self.v9[k].copy(), self.contact)
-        if type(tau) is not np.ndarray or tau.dtype != np.float64 or tau.shape != (NJ,):
-            tau = _checked_torques(tau, k, t)
-        if not float(np.abs(tau).max()) < MUJOCO_MAX_VALUE:  # NaN fails too
+            tau = self.zero_tau
+        else:
+            tau = self.controller(t, self.qpos.copy(), self.qvel.copy(), self.contact)
+            if (type(tau) is not np.ndarray or tau.dtype != np.float64 or tau.shape != (NJ,)
+                    or not tau.flags.c_contiguous):  # fmt: skip
+                tau = _checked_torques(tau, k, t)
+        if self.torque_kernel is store_torques:
+            ok = store_torques(k, tau, *self.torque_args)
+            self.torque_kernel = _compiled_entry(store_torques, (k, tau, *self.torque_args))
+        else:
+            ok = self.torque_kernel(k, tau, *self.torque_args)
+        if not ok:
             raise SimulationError(
-                f"at step {k} (t = {t:.6g} s): torques {tau} are not finite or beyond MuJoCo's "
-                f"{MUJOCO_MAX_VALUE:g} (MuJoCo would zero every control silently)", k, t,
+                f"at step {k} (t = {t:.6g} s): torques {tau} are not finite or beyond "
+                f"MuJoCo's {MUJOCO_MAX_VALUE:g} (MuJoCo would zero every control silently)",
+                k, t,
             )  # fmt: skip
-        return tau
 
     def _push(self, k: int) -> None:
         """``qfrc_applied`` = the external forces of step k at the torso origin (J^T F)."""
         d = self.data
-        d.qfrc_applied[:] = 0.0
+        self.qfrc[:] = 0.0
+        self.pushed = False
         for j, f in enumerate(self.forces):
             w = float(self.weights[j, k])
             if w <= 0.0:
                 continue
             F = w * np.array([f.force_world_N[0], 0.0, f.force_world_N[1]])
             self.mj.mj_applyFT(self.sim.model, d, F, np.zeros(3), d.xpos[self.sim._torso],
-                               self.sim._torso, d.qfrc_applied)  # fmt: skip
+                               self.sim._torso, self.qfrc)  # fmt: skip
             self.ext[k, j] = (F[0], F[2])
+            self.pushed = True
 
     def _contacts(self, k: int) -> None:
-        """Read step k's forces on the corners (world normal z, tangential x) and modes."""
-        mj, model, d, c = self.mj, self.sim.model, self.data, self.contact
+        """Read step k's forces on the corners (world normal z, tangential x) from the sensors.
+
+        Per corner with a contact: the force in the contact frame and the frame's normal
+        and first tangent; the frame's second tangent is that of the same two rows seen
+        in the contact list (:func:`record_contacts`). A corner with several contacts,
+        or a frame not seen before, takes the step to the contact list
+        (:meth:`_contacts_listed`).
+        """
+        args = self.contact_args
+        if self.contact_kernel is record_contacts:
+            declined = record_contacts(k, *args)
+            self.contact_kernel = _compiled_entry(record_contacts, (k, *args))
+        else:
+            declined = self.contact_kernel(k, *args)
+        if declined:
+            self._contacts_listed(k)
+
+    def _contacts_listed(self, k: int) -> None:
+        """Step k's corner forces from MuJoCo's contact list (``mj_contactForce``)."""
+        mj, model, d = self.mj, self.sim.model, self.data
         fl, corner_of = self.force_local, self.sim._geom_corner
-        m = len(c.frames)
-        fn, ft = [0.0] * m, [0.0] * m
-        mode = [NONE] * m
-        deepest = 0.0
+        row = self.zero_row[:]
+        listed, deepest = 0, 0.0
         ncon = d.ncon
         if ncon:  # each attribute of MuJoCo's contact list is a new array: read them once
             cons = d.contact
@@ -549,59 +655,65 @@ class _MujocoRun:
                 corner, sign = corner_of.get(geom1[i]), -1.0
             if corner is None:
                 continue
-            mode[corner] = SEPARATE
+            listed |= 1 << corner
             deepest = max(deepest, -dist[i])
             mj.mj_contactForce(model, d, i, fl)
             f0, f1, f2 = fl[0], fl[1], fl[2]
             f = frames[i]  # rows: normal, tangent 1, tangent 2 (world)
-            fn[corner] += sign * (f[2] * f0 + f[5] * f1 + f[8] * f2)
-            ft[corner] += sign * (f[0] * f0 + f[3] * f1 + f[6] * f2)
-        listed = m - mode.count(NONE)
-        force = c._force
-        force[:, 0], force[:, 1] = fn, ft
-        np.greater(force[:, 0], 0.0, out=c._active)
-        self.impulse[k] = force
-        self.mode[k] = mode
-        self.cand[k] = listed
-        niter = int(d.solver_niter[0])
-        self.iters[k] = niter
-        self.resid[k] = d.solver[niter - 1].gradient if niter > 0 else 0.0
-        self.penetration[k] = deepest
+            self.frames[tuple(f[:6])] = f
+            row[2 * corner] += sign * (f[2] * f0 + f[5] * f1 + f[8] * f2)
+            row[2 * corner + 1] += sign * (f[0] * f0 + f[3] * f1 + f[6] * f2)
+        loaded = sum(1 << i for i, fn in enumerate(row[0::2]) if fn > 0.0)
+        self._record_step(k, row, listed, loaded, deepest)
+
+    def _record_step(self, k: int, row: list[float], listed: int, loaded: int,
+                     deepest: float) -> None:  # fmt: skip
+        """Record step k's contact row and solver statistics; update the contact view."""
+        niter = self.niter[0]
+        self.rec[k] = (*row, listed, deepest, niter, self.gradient[niter - 1] if niter else 0.0)
+        c = self.contact
+        c._force.flat[:] = row
+        c._active[:] = [loaded >> i & 1 for i in range(len(c.frames))]
+        self._contact_args(np.array(list(self.frames.values())))  # the frames seen, as rows
 
     def _result(self, n: int) -> SimResult:
         nan = np.full(n, np.nan)
-        q9, v9 = self.q9[: n + 1], self.v9[: n + 1]
+        q9, v9 = self.q9[: n + 1].copy(), self.v9[: n + 1].copy()  # C arrays
         m = len(self.sim.contact_frames)
         pos, vel = np.zeros((n + 1, m, 2)), np.zeros((n + 1, m, 2))
         trajectory_corners(q9, v9, self.sim.sim_model, pos, vel)
-        mode = self.mode[:n].copy()
-        loaded = self.impulse[:n, :, 0] > 0.0
+        rec = self.rec[:n]
+        force = rec[:, : 2 * m].reshape(n, m, 2)
+        listed = (rec[:, 2 * m].astype(np.int64)[:, None] >> np.arange(m)) & 1 == 1
+        iters = rec[:, 2 * m + 2].astype(np.int64)
+        mode = np.where(listed, SEPARATE, NONE).astype(np.int8)
+        loaded = force[:, :, 0] > 0.0
         vx = vel[:n, :, 0]
         slide = np.where(vx > 0.0, SLIDE_POS, SLIDE_NEG)
         mode[loaded] = np.where(np.abs(vx) <= SLIDE_SPEED_M_S, STICK, slide)[loaded]
         return SimResult(
             dt_s=self.h,
             time_s=self.t0_s + self.h * np.arange(n + 1),
-            q9=q9.copy(),
-            v9=v9.copy(),
+            q9=q9,
+            v9=v9,
             torque_Nm=self.tau[:n].copy(),
             contact_frames=self.sim.contact_frames,
-            contact_impulse_Ns=self.impulse[:n] * self.h,
+            contact_impulse_Ns=force * self.h,
             contact_active=loaded,
             contact_mode=mode,
-            contact_candidates=self.cand[:n].copy(),
-            pgs_iterations=self.iters[:n].copy(),
-            pgs_residual=self.resid[:n].copy(),
-            pgs_converged=self.iters[:n] < self.sim.options.iterations,
+            contact_candidates=listed.sum(axis=1, dtype=np.int64),
+            pgs_iterations=iters,
+            pgs_residual=rec[:, 2 * m + 3].copy(),
+            pgs_converged=iters < self.sim.options.iterations,
             complementarity_residual=nan,
             cone_residual=nan.copy(),
-            penetration_residual=self.penetration[:n].copy(),
+            penetration_residual=rec[:, 2 * m + 1].copy(),
             external_force_frames=tuple(f.frame for f in self.forces),
             external_force_N=self.ext[:n].copy(),
             corner_position_m=pos,
             corner_velocity_m_s=vel,
-            kinetic_energy_J=self.ke[: n + 1].copy(),
-            potential_energy_J=self.pe[: n + 1].copy(),
+            kinetic_energy_J=self.energies[: n + 1, 1].copy(),
+            potential_energy_J=self.energies[: n + 1, 0].copy(),
             foot_slip_m=self.slip[: n + 1].copy(),
             ground_height_m=0.0,
             fell=self.fell,
