@@ -202,8 +202,36 @@ class _ListedRun(me._MujocoRun):
     feet in Python, the thresholds by :func:`~twistwalk.sim.events.fall_code` on arrays.
     """
 
-    def _contacts(self, k):
-        self._contacts_listed(k)
+    def loop(self, on_step):
+        """The engine's step in Python, part by part (the engine's loop has them inline)."""
+        mj, model, d = self.mj, self.sim.model, self.data
+        n_done, stop_at = self.n, self.n
+        for k in range(self.n + 1):
+            t = self.t0_s + k * self.h
+            mj.mj_step1(model, d)
+            self._observe(k, t)
+            if not self.fell and self._checks(k, t):
+                stop_at = min(self.n, k + self.post_steps)
+            if k == self.n or (self.fell and k >= stop_at):
+                n_done = k
+                break
+            tau = self.zero_tau
+            if self.controller is not None:
+                tau = self.controller(t, self.qpos.copy(), self.qvel.copy(), self.contact)
+                tau = np.ascontiguousarray(tau, dtype=float)
+            assert np.all(np.abs(tau) < me.MUJOCO_MAX_VALUE)
+            self.ctrl[:], self.tau[k] = tau, tau
+            if self.pushed or k in self.push_steps:
+                self._push(k)
+            mj.mj_step2(model, d)
+            self._contacts_listed(k)
+            if d.time < t + 0.5 * self.h:  # MuJoCo reset the data
+                assert self.fell
+                n_done = k
+                break
+            if on_step is not None:
+                on_step(k + 1, t + self.h, self.qpos_ro, self.qvel_ro)
+        return self._result(n_done)
 
     def _observe(self, k, t):
         self.q9[k], self.v9[k], self.energies[k] = self.qpos, self.qvel, self.energy

@@ -749,27 +749,37 @@ STANCE_FOOT_TIP_RAD = 0.2
 
 
 class _StanceFootCheck:
-    """Fall check that knows the stance foot: it ends the run when that foot tips."""
+    """Fall check that knows the stance foot: it ends the run when that foot tips.
+
+    It reads neither ``q9`` nor ``v9``: an engine may pass read-only views
+    (``state_views_ok``) instead of copies.
+    """
+
+    state_views_ok = True
 
     def __init__(self, controller: WalkingController) -> None:
         self.ctl = controller
-        self._corners: dict[tuple[str, tuple[str, ...]], tuple[int, int]] = {}
+        self._frames: tuple[str, ...] | None = None
+        self._corners: dict[str, tuple[int, int]] = {}
+        self._pitch = foot_pitch_from_corners.py_func  # plain floats: no dispatch (every step)
 
     def __call__(self, t_s: float, q9: np.ndarray, v9: np.ndarray, contact: Any) -> str | None:
-        side = self.ctl.stance
-        pos = contact.position_m
+        ctl = self.ctl
+        side = ctl.stance
         frames = contact.frames
-        corners = self._corners.get((side, frames))
+        if frames is not self._frames:  # new frames: their heel and toe rows, found anew
+            self._frames, self._corners = frames, {}
+        corners = self._corners.get(side)
         if corners is None:  # the stance foot's heel and toe rows, found once
             corners = (frames.index(f"{side}_heel"), frames.index(f"{side}_toe"))
-            self._corners[(side, frames)] = corners
+            self._corners[side] = corners
         heel, toe = corners
-        xz = pos.item  # plain floats: numba's fast dispatch (every step)
-        pitch = foot_pitch_from_corners(xz(heel, 0), xz(heel, 1), xz(toe, 0), xz(toe, 1))
-        if abs(pitch) > STANCE_FOOT_TIP_RAD and not self.ctl.in_impact_phase:
+        xz = contact.position_m.item
+        pitch = self._pitch(xz(heel, 0), xz(heel, 1), xz(toe, 0), xz(toe, 1))
+        if abs(pitch) > STANCE_FOOT_TIP_RAD and not ctl.in_impact_phase:
             return (
                 f"stance_foot_tipped: the {side} stance foot is pitched {pitch:.3f} rad "
-                f"(> {STANCE_FOOT_TIP_RAD} rad) in step {self.ctl.steps + 1}"
+                f"(> {STANCE_FOOT_TIP_RAD} rad) in step {ctl.steps + 1}"
             )
         return None
 

@@ -49,6 +49,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -226,6 +227,8 @@ class MujocoContact:
     ``touching_frames``). One object serves the whole run; the arrays are read-only
     views valid during the call (the corners' positions and heights may be views of
     MuJoCo's site positions; the forces and loaded flags are written at every step).
+    ``active``, ``force_N``, ``position_m`` and ``gap_m`` are plain attributes (no
+    property call: the controller reads ``active`` at every step).
     """
 
     def __init__(
@@ -249,18 +252,16 @@ class MujocoContact:
         else:  # views of MuJoCo's (m, 3) corner site positions: current at every state
             self._position, self._gap = site_xyz[:, 0::2], site_xyz[:, 2]
         self._velocity = np.zeros((m, 2))
-        self._views = {name: _readonly(getattr(self, f"_{name}"))
-                       for name in ("force", "active", "position", "velocity", "gap")}  # fmt: skip
-
-    @property
-    def active(self) -> np.ndarray:
-        """(m,) bool: whether each corner carried a positive normal force during the last step."""
-        return self._views["active"]
-
-    @property
-    def force_N(self) -> np.ndarray:
-        """(m, 2) (normal, tangential +x) force on each corner during the last step (N)."""
-        return self._views["force"]
+        self._velocity_view = _readonly(self._velocity)
+        # plain attributes (read every step by the controller and the checks)
+        #: (m,) bool: whether each corner carried a positive normal force during the last step.
+        self.active = _readonly(self._active)
+        #: (m, 2) (normal, tangential +x) force on each corner during the last step (N).
+        self.force_N = _readonly(self._force)
+        #: (m, 2) corner positions (x, z) at the current state.
+        self.position_m = _readonly(self._position)
+        #: (m,) corner heights above the ground at the current state.
+        self.gap_m = _readonly(self._gap)
 
     @property
     def impulse_Ns(self) -> np.ndarray:
@@ -268,21 +269,11 @@ class MujocoContact:
         return self._force * self._dt_s
 
     @property
-    def position_m(self) -> np.ndarray:
-        """(m, 2) corner positions (x, z) at the current state."""
-        return self._views["position"]
-
-    @property
     def velocity_m_s(self) -> np.ndarray:
         """(m, 2) corner velocities (x, z) at the current state (computed when read)."""
         if self._velocity_fn is not None:
             self._velocity_fn(self._velocity)
-        return self._views["velocity"]
-
-    @property
-    def gap_m(self) -> np.ndarray:
-        """(m,) corner heights above the ground at the current state."""
-        return self._views["gap"]
+        return self._velocity_view
 
     def touching(self, frame: str) -> bool:
         """Whether corner ``frame`` carried a positive normal force during the last step."""
@@ -496,12 +487,7 @@ class _MujocoRun:
         #: the kernels' arguments after the step index (the same objects every step)
         self.observe_args = (self.qpos, self.qvel, self.energy, self.sites, corners,
                              self.states, c._active, feet)  # fmt: skip
-        self.torque_args = (self.ctrl, self.tau)
         self._contact_args(np.zeros((0, 9)))
-        self.observe_kernel: Any = observe_state  # then its compiled entry point
-        self.contact_kernel: Any = record_contacts
-        self.torque_kernel: Any = store_torques
-        self.fall_code = (0, 0.0)
         self.zero_tau = np.zeros(NJ)
         self.force_local = np.zeros(6)
         self.vel6 = np.zeros(6)
@@ -514,26 +500,66 @@ class _MujocoRun:
 
     # ------------------------------------------------------------------ the loop
     def loop(self, on_step) -> SimResult:
-        mj, model, d = self.mj, self.sim.model, self.data
+        """Run the steps (:meth:`run`); the per-step work inline, on locals.
+
+        The kernels are called through their compiled entry points (the same argument
+        types every step); the user check gets read-only views of ``qpos`` and ``qvel``
+        when it says it keeps and changes neither (``state_views_ok``), else copies.
+        """
+        mj, model, d, c = self.mj, self.sim.model, self.data, self.contact
         step1, step2, h, t0 = mj.mj_step1, mj.mj_step2, self.h, self.t0_s
-        push_steps = self.push_steps
-        n_done, stop_at = self.n, self.n
-        for k in range(self.n + 1):
+        push_steps, n, post_steps = self.push_steps, self.n, self.post_steps
+        qpos, qvel, qpos_ro, qvel_ro = self.qpos, self.qvel, self.qpos_ro, self.qvel_ro
+        controller, zero_tau, ctrl, torques = self.controller, self.zero_tau, self.ctrl, self.tau
+        user_check, checked, det = self.user_check, self.checked, self.sim.fall_detector
+        views = getattr(user_check, "state_views_ok", False) is True
+        copy_sites = self.site_xyz is None
+        oargs, cargs = self.observe_args, self.contact_args
+        observe = _entry(observe_state, (0, *oargs))
+        record = _entry(record_contacts, (0, *cargs))
+        store = _entry(store_torques, (0, zero_tau, ctrl, torques))
+        ndarray, f64, shape, strides = np.ndarray, zero_tau.dtype, zero_tau.shape, zero_tau.strides
+        n_done, stop_at, fell = n, n, False
+        for k in range(n + 1):
             t = t0 + k * h
             step1(model, d)
-            self._observe(k, t)
-            if not self.fell and self._checks(k, t):
-                stop_at = min(self.n, k + self.post_steps)
-            if k == self.n or (self.fell and k >= stop_at):
+            c.step = k
+            c.time_s = t
+            if copy_sites:
+                self._copy_sites()
+            code, value = observe(k, *oargs)
+            if not fell:  # the user check, then the thresholds (observe_state's)
+                if user_check is not None:
+                    if views:
+                        reason = user_check(t, qpos_ro, qvel_ro, c)
+                    else:
+                        reason = user_check(t, qpos.copy(), qvel.copy(), c)
+                    if reason:
+                        fell = self._fall(str(reason), t)
+                if not fell and code != 0 and checked:
+                    fell = self._fall(describe_fall(code, value, det), t)
+                if fell:
+                    stop_at = min(n, k + post_steps)
+            if k == n or (fell and k >= stop_at):
                 n_done = k
                 break
-            self._torques(k, t)
+            if controller is None:
+                tau = zero_tau
+            else:
+                tau = controller(t, qpos.copy(), qvel.copy(), c)
+                if (type(tau) is not ndarray or tau.dtype is not f64 or tau.shape != shape
+                        or tau.strides != strides):  # fmt: skip
+                    tau = _checked_torques(tau, k, t)
+            if not store(k, tau, ctrl, torques):
+                self._bad_torques(k, t, tau)
             if self.pushed or k in push_steps:
                 self._push(k)
             step2(model, d)
-            self._contacts(k)
+            if record(k, *cargs):  # declined: MuJoCo's contact list
+                self._contacts_listed(k)
+                cargs = self.contact_args
             if d.time < t + 0.5 * h:  # a bad acceleration: MuJoCo reset the data (time 0)
-                if self.fell:
+                if fell:
                     n_done = k
                     break
                 raise SimulationError(
@@ -541,22 +567,14 @@ class _MujocoRun:
                     "acceleration (mjWARN_BADQACC) and reset the state", k, t,
                 )  # fmt: skip
             if on_step is not None:
-                on_step(k + 1, t + h, self.qpos_ro, self.qvel_ro)
+                on_step(k + 1, t + h, qpos_ro, qvel_ro)
         return self._result(n_done)
 
-    def _observe(self, k: int, t: float) -> None:
-        """Record state k (q9, v9, the energies), the feet (:func:`observe_state`)."""
+    def _copy_sites(self) -> None:
+        """Copy the corner sites to the contact's own arrays (sites not consecutive in MuJoCo)."""
         c = self.contact
-        c.step, c.time_s = k, t
-        if self.site_xyz is None:  # the contact's own copies of the corner sites
-            self.sites[:] = xyz = self.data.site_xpos[self.sim._sites]
-            c._position[:], c._gap[:] = xyz[:, 0::2], xyz[:, 2]
-        args = self.observe_args
-        if self.observe_kernel is observe_state:
-            self.fall_code = observe_state(k, *args)
-            self.observe_kernel = _compiled_entry(observe_state, (k, *args))
-        else:
-            self.fall_code = self.observe_kernel(k, *args)
+        self.sites[:] = xyz = self.data.site_xpos[self.sim._sites]
+        c._position[:], c._gap[:] = xyz[:, 0::2], xyz[:, 2]
 
     def _site_velocities(self, out: np.ndarray) -> None:
         """Write the corner sites' (x, z) velocities at the current state into ``out``."""
@@ -565,45 +583,16 @@ class _MujocoRun:
             mj.mj_objectVelocity(model, d, self.site_obj, sid, vel6, 0)
             out[i, 0], out[i, 1] = vel6[3], vel6[5]
 
-    def _checks(self, k: int, t: float) -> bool:
-        """Run the user check, then the thresholds; return whether a fall starts at state k.
-
-        The thresholds' first violation is :meth:`_observe`'s
-        (:func:`~twistwalk.sim.events.fall_code`).
-        """
-        if self.user_check is not None:
-            reason = self.user_check(t, self.qpos.copy(), self.qvel.copy(), self.contact)
-            if reason:
-                return self._fall(str(reason), t)
-        code, value = self.fall_code
-        if code == 0 or not self.checked:
-            return False
-        return self._fall(describe_fall(code, value, self.sim.fall_detector), t)
-
     def _fall(self, reason: str, t: float) -> bool:
         self.fell, self.fall_reason, self.fall_time = True, reason, t
         return True
 
-    def _torques(self, k: int, t: float) -> None:
-        """Get the torques at state k, check them, write them to ``ctrl`` and the record."""
-        if self.controller is None:
-            tau = self.zero_tau
-        else:
-            tau = self.controller(t, self.qpos.copy(), self.qvel.copy(), self.contact)
-            if (type(tau) is not np.ndarray or tau.dtype != np.float64 or tau.shape != (NJ,)
-                    or not tau.flags.c_contiguous):  # fmt: skip
-                tau = _checked_torques(tau, k, t)
-        if self.torque_kernel is store_torques:
-            ok = store_torques(k, tau, *self.torque_args)
-            self.torque_kernel = _compiled_entry(store_torques, (k, tau, *self.torque_args))
-        else:
-            ok = self.torque_kernel(k, tau, *self.torque_args)
-        if not ok:
-            raise SimulationError(
-                f"at step {k} (t = {t:.6g} s): torques {tau} are not finite or beyond "
-                f"MuJoCo's {MUJOCO_MAX_VALUE:g} (MuJoCo would zero every control silently)",
-                k, t,
-            )  # fmt: skip
+    def _bad_torques(self, k: int, t: float, tau: np.ndarray) -> None:
+        raise SimulationError(
+            f"at step {k} (t = {t:.6g} s): torques {tau} are not finite or beyond "
+            f"MuJoCo's {MUJOCO_MAX_VALUE:g} (MuJoCo would zero every control silently)",
+            k, t,
+        )  # fmt: skip
 
     def _push(self, k: int) -> None:
         """``qfrc_applied`` = the external forces of step k at the torso origin (J^T F)."""
@@ -619,24 +608,6 @@ class _MujocoRun:
                                self.sim._torso, self.qfrc)  # fmt: skip
             self.ext[k, j] = (F[0], F[2])
             self.pushed = True
-
-    def _contacts(self, k: int) -> None:
-        """Read step k's forces on the corners (world normal z, tangential x) from the sensors.
-
-        Per corner with a contact: the force in the contact frame and the frame's normal
-        and first tangent; the frame's second tangent is that of the same two rows seen
-        in the contact list (:func:`record_contacts`). A corner with several contacts,
-        or a frame not seen before, takes the step to the contact list
-        (:meth:`_contacts_listed`).
-        """
-        args = self.contact_args
-        if self.contact_kernel is record_contacts:
-            declined = record_contacts(k, *args)
-            self.contact_kernel = _compiled_entry(record_contacts, (k, *args))
-        else:
-            declined = self.contact_kernel(k, *args)
-        if declined:
-            self._contacts_listed(k)
 
     def _contacts_listed(self, k: int) -> None:
         """Step k's corner forces from MuJoCo's contact list (``mj_contactForce``)."""
@@ -727,6 +698,18 @@ class _MujocoRun:
                 ],
             },
         )
+
+
+def _entry(kernel: Any, args: tuple) -> Any:
+    """Return the compiled entry point of ``kernel`` for the types of ``args`` (or the kernel)."""
+    entry = _compiled_entry(kernel, args)
+    if entry is kernel:
+        try:
+            kernel.compile(tuple(numba.typeof(a) for a in args))
+        except Exception:  # a numba without these internals: the dispatcher
+            return kernel
+        entry = _compiled_entry(kernel, args)
+    return entry
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
