@@ -56,6 +56,7 @@ import pinocchio as pin
 from twistwalk.errors import EngineUnavailableError, ParameterError, SimulationError
 from twistwalk.model.biped import Biped
 from twistwalk.model.conventions import CONTACT_FRAMES, SIDES
+from twistwalk.sim._kernels import mujoco_loop as _loop
 from twistwalk.sim._kernels.kinematics import trajectory_corners
 from twistwalk.sim._kernels.layout import NJ, NV
 from twistwalk.sim._kernels.modes import ContactMode
@@ -476,27 +477,46 @@ class _MujocoRun:
         self.zero_row = [0.0] * (2 * m)
         #: the contact frames seen (9 numbers), by their first 6; as rows for the kernel
         self.frames: dict[tuple[float, ...], list[float]] = {}
-        det, c = self.sim.fall_detector, self.contact
+        det = self.sim.fall_detector
         thresholds = np.array([-math.inf] + [math.inf] * 3) if det is None else det.thresholds()
         #: the corner sites' positions: MuJoCo's rows, or a copy made at every state
         self.sites = self.site_xyz if self.site_xyz is not None else np.zeros((m, 3))
-        feet = np.zeros(FEET_SIZE)
+        #: the feet's state (:func:`observe_state`) and the fall thresholds
+        self.feet = feet = np.zeros(FEET_SIZE)
         feet[4:6] = math.nan  # no foot flat yet
         feet[6:] = thresholds
-        corners = tuple(i for pair in self.sim._foot_corners for i in pair)
-        #: the kernels' arguments after the step index (the same objects every step)
-        self.observe_args = (self.qpos, self.qvel, self.energy, self.sites, corners,
-                             self.states, c._active, feet)  # fmt: skip
-        self._contact_args(np.zeros((0, 9)))
+        #: the kernels' ``places`` (the addresses of the arrays, the sizes) and the frames seen
+        self.places = self._places(feet)
+        self.frame_rows = np.zeros((0, 9))
         self.zero_tau = np.zeros(NJ)
         self.force_local = np.zeros(6)
         self.vel6 = np.zeros(6)
         self.site_obj = self.mj.mjtObj.mjOBJ_SITE
 
-    def _contact_args(self, frames: np.ndarray) -> None:
-        c = self.contact
-        self.contact_args = (self.sensors, self.sim._sensor_adr, frames, self.rec, self.niter,
-                             self.gradient, c._active, c._force)  # fmt: skip
+    def _places(self, feet: np.ndarray) -> np.ndarray:
+        """Return the kernels' ``places`` (:func:`observe_state`): the arrays' addresses, sizes.
+
+        The arrays are MuJoCo's (alive with the data) and the run's (never replaced).
+        """
+        c, m, L = self.contact, len(self.sim.contact_frames), _loop
+        arrays = {L.QPOS: self.qpos, L.QVEL: self.qvel, L.ENERGY: self.energy,
+                  L.SITES: self.sites, L.STATES: self.states, L.ACTIVE: c._active,
+                  L.FEET: feet, L.SENSORS: self.sensors, L.REC: self.rec, L.NITER: self.niter,
+                  L.FORCE: c._force, L.CTRL: self.ctrl, L.TORQUES: self.tau}  # fmt: skip
+        dtypes = {L.NITER: np.int32, L.ACTIVE: np.bool_}
+        places = np.zeros(L.ADR + m, dtype=np.int64)
+        for at, a in arrays.items():
+            if a.dtype != dtypes.get(at, np.float64) or not a.flags.c_contiguous:
+                raise SimulationError(f"MuJoCo's arrays are not as the engine reads them: {a!r}")
+            places[at] = a.ctypes.data
+        g = self.gradient
+        if g.dtype != np.float64 or g.strides[0] % 8:
+            raise SimulationError("MuJoCo's solver statistics are not as the engine reads them")
+        places[L.GRADIENT], places[L.GRADIENT_STRIDE] = g.ctypes.data, g.strides[0] // 8
+        places[L.NV], places[L.M], places[L.N] = NV, m, self.n
+        places[L.CORNERS : L.CORNERS + 4] = [i for pair in self.sim._foot_corners for i in pair]
+        places[L.ADR :] = self.sim._sensor_adr
+        return places
 
     # ------------------------------------------------------------------ the loop
     def loop(self, on_step) -> SimResult:
@@ -510,14 +530,14 @@ class _MujocoRun:
         step1, step2, h, t0 = mj.mj_step1, mj.mj_step2, self.h, self.t0_s
         push_steps, n, post_steps = self.push_steps, self.n, self.post_steps
         qpos, qvel, qpos_ro, qvel_ro = self.qpos, self.qvel, self.qpos_ro, self.qvel_ro
-        controller, zero_tau, ctrl, torques = self.controller, self.zero_tau, self.ctrl, self.tau
+        controller, zero_tau = self.controller, self.zero_tau
         user_check, checked, det = self.user_check, self.checked, self.sim.fall_detector
         views = getattr(user_check, "state_views_ok", False) is True
         copy_sites = self.site_xyz is None
-        oargs, cargs = self.observe_args, self.contact_args
-        observe = _entry(observe_state, (0, *oargs))
-        record = _entry(record_contacts, (0, *cargs))
-        store = _entry(store_torques, (0, zero_tau, ctrl, torques))
+        places = self.places
+        observe = _entry(observe_state, (0, places))
+        record = _entry(record_contacts, (0, places, self.frame_rows))
+        store = _entry(store_torques, (0, zero_tau, places))
         ndarray, f64, shape, strides = np.ndarray, zero_tau.dtype, zero_tau.shape, zero_tau.strides
         n_done, stop_at, fell = n, n, False
         for k in range(n + 1):
@@ -527,7 +547,7 @@ class _MujocoRun:
             c.time_s = t
             if copy_sites:
                 self._copy_sites()
-            code, value = observe(k, *oargs)
+            code, value = observe(k, places)
             if not fell:  # the user check, then the thresholds (observe_state's)
                 if user_check is not None:
                     if views:
@@ -550,14 +570,13 @@ class _MujocoRun:
                 if (type(tau) is not ndarray or tau.dtype is not f64 or tau.shape != shape
                         or tau.strides != strides):  # fmt: skip
                     tau = _checked_torques(tau, k, t)
-            if not store(k, tau, ctrl, torques):
+            if not store(k, tau, places):
                 self._bad_torques(k, t, tau)
             if self.pushed or k in push_steps:
                 self._push(k)
             step2(model, d)
-            if record(k, *cargs):  # declined: MuJoCo's contact list
+            if record(k, places, self.frame_rows):  # declined: MuJoCo's contact list
                 self._contacts_listed(k)
-                cargs = self.contact_args
             if d.time < t + 0.5 * h:  # a bad acceleration: MuJoCo reset the data (time 0)
                 if fell:
                     n_done = k
@@ -645,7 +664,7 @@ class _MujocoRun:
         c = self.contact
         c._force.flat[:] = row
         c._active[:] = [loaded >> i & 1 for i in range(len(c.frames))]
-        self._contact_args(np.array(list(self.frames.values())))  # the frames seen, as rows
+        self.frame_rows = np.array(list(self.frames.values()))  # the frames seen, as rows
 
     def _result(self, n: int) -> SimResult:
         nan = np.full(n, np.nan)

@@ -25,7 +25,8 @@ step), with few arrays: each array argument costs its unboxing at every call.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import carray, njit, types
+from numba.extending import intrinsic
 
 from twistwalk.model.feet import foot_pitch_from_corners
 from twistwalk.sim.events import fall_code
@@ -33,6 +34,7 @@ from twistwalk.sim.events import fall_code
 __all__ = [
     "FEET_SIZE",
     "MUJOCO_MAX_VALUE",
+    "PLACES_SIZE",
     "SENSOR_SIZE",
     "STATE_SIZE",
     "observe_state",
@@ -52,6 +54,51 @@ FEET_SIZE = 10
 STATE_SIZE = 22
 #: MuJoCo's mjMAXVAL: a control or an acceleration beyond it is zeroed or resets the data.
 MUJOCO_MAX_VALUE = 1e10
+#: ``places`` of the kernels, int64: the addresses of the arrays (MuJoCo's and the run's,
+#: alive for the run), then the sizes. An array argument costs its unboxing at every
+#: call (about 50 ns each); the kernels take one array of addresses instead.
+(QPOS, QVEL, ENERGY, SITES, STATES, ACTIVE, FEET, SENSORS, REC, NITER, GRADIENT, FORCE,
+ CTRL, TORQUES, NV, M, N, GRADIENT_STRIDE, CORNERS) = range(19)  # fmt: skip
+#: Where the m sensors' addresses start in ``places``, after the 4 corner indices.
+ADR = CORNERS + 4
+#: The length of ``places`` for the m = 4 corners.
+PLACES_SIZE = ADR + 4
+
+
+def _pointer(dtype: types.Type) -> object:
+    """Return a compiled cast of an integer address to a pointer to ``dtype``."""
+
+    @intrinsic
+    def cast(typingctx, address):  # noqa: ARG001 (numba's signature)
+        ptr = types.CPointer(dtype)
+
+        def codegen(context, builder, signature, args):  # noqa: ARG001
+            return builder.inttoptr(args[0], context.get_value_type(ptr))
+
+        return ptr(types.int64), codegen
+
+    return cast
+
+
+_f64, _i32, _u8 = _pointer(types.float64), _pointer(types.int32), _pointer(types.uint8)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _vec(places: np.ndarray, at: int, size: int) -> np.ndarray:
+    """Return the float64 array of ``size`` numbers at the address ``places[at]``."""
+    return carray(_f64(places[at]), (size,))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _mat(places: np.ndarray, at: int, rows: int, cols: int) -> np.ndarray:
+    """Return the (rows, cols) C float64 array at the address ``places[at]``."""
+    return carray(_f64(places[at]), (rows, cols))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _flags(places: np.ndarray) -> np.ndarray:
+    """Return the contact view's (m,) loaded flags (numpy bool: one byte each)."""
+    return carray(_u8(places[ACTIVE]), (places[M],))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -92,52 +139,50 @@ def _update_foot(
 
 
 @njit(cache=True, error_model="numpy")
-def observe_state(
-    k: int, qpos: np.ndarray, qvel: np.ndarray, energy: np.ndarray, sites: np.ndarray,
-    corners: tuple[int, int, int, int], states: np.ndarray, active: np.ndarray,
-    feet: np.ndarray,
-) -> tuple[int, float]:  # fmt: skip
+def observe_state(k: int, places: np.ndarray) -> tuple[int, float]:
     """Record state ``k``, update the feet; return its first violated fall check.
 
     Parameters
     ----------
     k : int
         The state's index.
-    qpos, qvel, energy : numpy.ndarray
-        MuJoCo's ``qpos``, ``qvel`` (9,) and ``energy`` (2,) at the state.
-    sites : numpy.ndarray
-        (m, 3) world positions of the corner sites (``site_xpos`` rows).
-    corners : tuple
-        The corner indices of the left heel and toe, the right heel and toe.
-    states : numpy.ndarray
-        The run's state record, (n + 1, :data:`STATE_SIZE`); row ``k`` is written
-        (a foot's slip only while it is flat).
-    active : numpy.ndarray
-        (m,) bool: the corners loaded during the last step.
-    feet : numpy.ndarray
-        (:data:`FEET_SIZE`,) the feet's state (updated) and the fall thresholds
-        (all disabled: no fall).
+    places : numpy.ndarray
+        (:data:`PLACES_SIZE`,) int64: the addresses of the arrays (MuJoCo's
+        ``qpos``, ``qvel`` (nv,) and ``energy`` (2,) at the state; the (m, 3) world
+        positions of the corner sites; the run's (n + 1, :data:`STATE_SIZE`) state
+        record, whose row ``k`` is written (a foot's slip only while it is flat); the
+        contact view's (m,) loaded flags; the (:data:`FEET_SIZE`,) feet's state, updated,
+        and the fall thresholds, all disabled: no fall), the sizes and the corner indices
+        of the left heel and toe, the right heel and toe.
 
     Returns
     -------
     tuple
         ``(code, value)`` of :func:`~twistwalk.sim.events.fall_code` (0: no fall).
     """
-    _record_state(k, qpos, qvel, energy, states)
-    nv = qpos.shape[0]
+    nv, m = places[NV], places[M]
+    qpos = _vec(places, QPOS, nv)
+    states = _mat(places, STATES, places[N] + 1, STATE_SIZE)
+    feet = _vec(places, FEET, FEET_SIZE)
+    sites = _mat(places, SITES, m, 3)
+    active = _flags(places)
+    _record_state(k, qpos, _vec(places, QVEL, nv), _vec(places, ENERGY, 2), states)
     slip = states[k, 2 * nv + 2 : 2 * nv + 4]
-    _update_foot(0, sites, corners[0], corners[1], active, slip, feet)
-    _update_foot(1, sites, corners[2], corners[3], active, slip, feet)
+    c = CORNERS
+    _update_foot(0, sites, places[c], places[c + 1], active, slip, feet)
+    _update_foot(1, sites, places[c + 2], places[c + 3], active, slip, feet)
     return fall_code(qpos, feet[0:2], feet[2:4], slip, feet[6:10])
 
 
 @njit(cache=True, error_model="numpy")
-def store_torques(k: int, tau: np.ndarray, ctrl: np.ndarray, torques: np.ndarray) -> bool:
-    """Write ``tau`` to MuJoCo's ``ctrl`` and row ``k`` of the torque record.
+def store_torques(k: int, tau: np.ndarray, places: np.ndarray) -> bool:
+    """Write ``tau`` to MuJoCo's ``ctrl`` and row ``k`` of the (n, nu) torque record.
 
     Returns whether every torque is finite and below :data:`MUJOCO_MAX_VALUE` (MuJoCo
     would zero every control silently; the engine raises).
     """
+    ctrl = _vec(places, CTRL, tau.shape[0])
+    torques = _mat(places, TORQUES, places[N], tau.shape[0])
     ok = True
     for j in range(tau.shape[0]):
         x = tau[j]
@@ -163,7 +208,7 @@ def _frame_of(sensors: np.ndarray, a: int, frames: np.ndarray) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _sensors_readable(sensors: np.ndarray, adr: tuple[int, ...], frames: np.ndarray) -> bool:
+def _sensors_readable(sensors: np.ndarray, adr: np.ndarray, frames: np.ndarray) -> bool:
     """Whether every corner has no contact, or one in a contact frame seen before."""
     for a in adr:
         found = sensors[a]
@@ -175,32 +220,25 @@ def _sensors_readable(sensors: np.ndarray, adr: tuple[int, ...], frames: np.ndar
 
 
 @njit(cache=True, error_model="numpy")
-def record_contacts(
-    k: int, sensors: np.ndarray, adr: tuple[int, ...], frames: np.ndarray, rec: np.ndarray,
-    niter: np.ndarray, gradient: np.ndarray, active: np.ndarray, force: np.ndarray,
-) -> int:  # fmt: skip
+def record_contacts(k: int, places: np.ndarray, frames: np.ndarray) -> int:
     """Step ``k``'s corner forces from the contact sensors: the record row, the contact view.
 
     Parameters
     ----------
     k : int
         The step's index.
-    sensors : numpy.ndarray
-        MuJoCo's ``sensordata``; corner ``i``'s sensor starts at ``adr[i]``
-        (:data:`SENSOR_SIZE` numbers).
-    adr : tuple
-        The sensors' addresses (m ints).
+    places : numpy.ndarray
+        As :func:`observe_state`'s, here: the addresses of MuJoCo's ``sensordata``
+        (corner ``i``'s sensor starts at ``places[ADR + i]``, :data:`SENSOR_SIZE`
+        numbers), ``solver_niter`` (int32) and ``solver.gradient`` (every
+        ``places[GRADIENT_STRIDE]``-th number), of the run's (n, 2 m + 4) step record
+        (row ``k`` gets each corner's (normal z, tangential x) force, the bits of the
+        corners with a contact, the deepest penetration, the solver's iterations and its
+        last gradient norm), of the contact view's (m,) loaded flags and (m, 2) forces
+        (written).
     frames : numpy.ndarray
         (f, 9) the contact frames seen in MuJoCo's contact list (rows: normal, first
         and second tangent, world), matched by their first 6 numbers.
-    rec : numpy.ndarray
-        The run's (n, 2 m + 4) step record: row ``k`` gets each corner's (normal z,
-        tangential x) force, the bits of the corners with a contact, the deepest
-        penetration, the solver's iterations and its last gradient norm.
-    niter, gradient : numpy.ndarray
-        MuJoCo's ``solver_niter`` and ``solver.gradient``.
-    active, force : numpy.ndarray
-        The contact view's (m,) loaded flags and (m, 2) forces, written.
 
     Returns
     -------
@@ -208,13 +246,18 @@ def record_contacts(
         0, or 1 (nothing written) when a corner has several contacts or a contact
         frame not in ``frames``.
     """
+    m = places[M]
+    adr = places[ADR : ADR + m]
+    sensors = _vec(places, SENSORS, adr.max() + SENSOR_SIZE)
     if not _sensors_readable(sensors, adr, frames):
         return 1
-    m = len(adr)
+    rec = _mat(places, REC, places[N], 2 * m + 4)
+    active = _flags(places)
+    force = _mat(places, FORCE, m, 2)
     listed = 0
     deepest = 0.0
     for i in range(m):
-        a = adr[i]  # a homogeneous tuple: indexed at run time
+        a = adr[i]
         fn = 0.0
         ft = 0.0
         if sensors[a] != 0.0:
@@ -232,9 +275,11 @@ def record_contacts(
         force[i, 0] = fn
         force[i, 1] = ft
         active[i] = fn > 0.0
-    iterations = niter[0]
+    iterations = carray(_i32(places[NITER]), (1,))[0]
     rec[k, 2 * m] = listed
     rec[k, 2 * m + 1] = deepest
     rec[k, 2 * m + 2] = iterations
-    rec[k, 2 * m + 3] = gradient[iterations - 1] if iterations > 0 else 0.0
+    stride = places[GRADIENT_STRIDE]
+    gradient = _vec(places, GRADIENT, max(iterations, 1) * stride)
+    rec[k, 2 * m + 3] = gradient[(iterations - 1) * stride] if iterations > 0 else 0.0
     return 0
