@@ -194,6 +194,26 @@ def test_user_check_ends_the_run(biped, start):
     assert res.fall_time_s == pytest.approx(0.01)
 
 
+def test_user_check_gets_copies_or_read_only_views_when_it_says_so(biped, start):
+    """A check gets writable copies; one with ``state_views_ok`` read-only views of MuJoCo's."""
+    seen = []
+
+    class Check:
+        def __init__(self, views):
+            self.state_views_ok = views
+
+        def __call__(self, t_s, q9, v9, contact):
+            seen.append((q9.flags.writeable, v9.flags.writeable, q9.copy()))
+
+    for views in (False, True):
+        seen.clear()
+        res = MujocoSimulator(biped, 1e-3, fall_detector=FallDetector(check=Check(views))).run(
+            *start, 0.01)  # fmt: skip
+        assert [w for w, _, _ in seen] == [not views] * 11 and [w for _, w, _ in seen] == [
+            not views] * 11  # fmt: skip
+        np.testing.assert_array_equal(np.array([q for _, _, q in seen]), res.q9)
+
+
 # ----------------------------------------------------------------------------- the fast path
 class _ListedRun(me._MujocoRun):
     """The per-step reading of the engine before its contact sensors and kernels (the reference).
