@@ -194,6 +194,26 @@ def test_user_check_ends_the_run(biped, start):
     assert res.fall_time_s == pytest.approx(0.01)
 
 
+def test_user_check_gets_copies_or_read_only_views_when_it_says_so(biped, start):
+    """A check gets writable copies; one with ``state_views_ok`` read-only views of MuJoCo's."""
+    seen = []
+
+    class Check:
+        def __init__(self, views):
+            self.state_views_ok = views
+
+        def __call__(self, t_s, q9, v9, contact):
+            seen.append((q9.flags.writeable, v9.flags.writeable, q9.copy()))
+
+    for views in (False, True):
+        seen.clear()
+        res = MujocoSimulator(biped, 1e-3, fall_detector=FallDetector(check=Check(views))).run(
+            *start, 0.01)  # fmt: skip
+        assert [w for w, _, _ in seen] == [not views] * 11 and [w for _, w, _ in seen] == [
+            not views] * 11  # fmt: skip
+        np.testing.assert_array_equal(np.array([q for _, _, q in seen]), res.q9)
+
+
 # ----------------------------------------------------------------------------- the fast path
 class _ListedRun(me._MujocoRun):
     """The per-step reading of the engine before its contact sensors and kernels (the reference).
@@ -202,8 +222,36 @@ class _ListedRun(me._MujocoRun):
     feet in Python, the thresholds by :func:`~twistwalk.sim.events.fall_code` on arrays.
     """
 
-    def _contacts(self, k):
-        self._contacts_listed(k)
+    def loop(self, on_step):
+        """The engine's step in Python, part by part (the engine's loop has them inline)."""
+        mj, model, d = self.mj, self.sim.model, self.data
+        n_done, stop_at = self.n, self.n
+        for k in range(self.n + 1):
+            t = self.t0_s + k * self.h
+            mj.mj_step1(model, d)
+            self._observe(k, t)
+            if not self.fell and self._checks(k, t):
+                stop_at = min(self.n, k + self.post_steps)
+            if k == self.n or (self.fell and k >= stop_at):
+                n_done = k
+                break
+            tau = self.zero_tau
+            if self.controller is not None:
+                tau = self.controller(t, self.qpos.copy(), self.qvel.copy(), self.contact)
+                tau = np.ascontiguousarray(tau, dtype=float)
+            assert np.all(np.abs(tau) < me.MUJOCO_MAX_VALUE)
+            self.ctrl[:], self.tau[k] = tau, tau
+            if self.pushed or k in self.push_steps:
+                self._push(k)
+            mj.mj_step2(model, d)
+            self._contacts_listed(k)
+            if d.time < t + 0.5 * self.h:  # MuJoCo reset the data
+                assert self.fell
+                n_done = k
+                break
+            if on_step is not None:
+                on_step(k + 1, t + self.h, self.qpos_ro, self.qvel_ro)
+        return self._result(n_done)
 
     def _observe(self, k, t):
         self.q9[k], self.v9[k], self.energies[k] = self.qpos, self.qvel, self.energy
