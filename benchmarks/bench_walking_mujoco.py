@@ -20,8 +20,8 @@ corner contact sensors (``MujocoSimulator.mjcf``), so it does not pay for them.
 
 The bare loop is not the same work as the scenario, and the difference is all on the
 engine's side: it runs no fall check at all, not even the scenario's stance-foot check
-(``FallDetector.check``, a Python call every step: about 2-3 us of the engine's ~38 us
-step, measured against the check made a no-op), records nothing, applies
+(``FallDetector.check``, a Python call every step of the engine's ~29 us step),
+records nothing, applies
 neither the push nor the engine's start depth (``MujocoOptions.start_depth_m``), so it
 walks another trajectory (the same controller, two contacts a step on average in both).
 
