@@ -118,6 +118,26 @@ def _add_simulate_scenario(p: argparse.ArgumentParser) -> None:
                    help="bound on the post-impact error |(e1, e2)| (default 0.1)")
 
 
+def _add_simulate_gains(p: argparse.ArgumentParser) -> None:
+    """Add the flags that fit the gains to the foot's authority (lowered, raised)."""
+    auth = p.add_mutually_exclusive_group()
+    auth.add_argument("--authority-gains", dest="authority_gains", action="store_true",
+                      default=_DEFAULTS["authority_gains"],
+                      help="on the stance ankle, if the foot's acceleration authority b < "
+                      "mu2 - mu1, keep mu1 + mu2 and set mu2 - mu1 = b/2 (the projection clips "
+                      "u to about +-b, which makes the law an undamped relay; outside the tuning "
+                      "rules: measured, not certified; adapting the knee and hip too settles "
+                      "worse, docs/walking-laws.md)"
+                      + (" (default)" if _DEFAULTS["authority_gains"] else ""))
+    auth.add_argument("--no-authority-gains", dest="authority_gains", action="store_false",
+                      help="the tuned gains on every joint")
+    p.add_argument("--authority-raise-fraction", dest="raise_fraction", default=None,
+                   metavar="F", help="with the authority gains, also raise the gains of every "
+                   "joint whose authority b has room (F b > mu1 + mu2) to the rules' pair of sum "
+                   "F b (within the tuning rules); 'none': no joint "
+                   f"raised (default {_DEFAULTS['authority_raise_fraction']})")
+
+
 def _add_simulate_controller(p: argparse.ArgumentParser) -> None:
     """Add the controller and measurement flags of ``simulate``."""
     gains = p.add_mutually_exclusive_group()
@@ -161,22 +181,7 @@ def _add_simulate_controller(p: argparse.ArgumentParser) -> None:
                       + (" (default)" if _DEFAULTS["contact_feasible"] else ""))
     feas.add_argument("--no-contact-feasible", dest="contact_feasible", action="store_false",
                       help="do not project (the paper's controller)")
-    auth = p.add_mutually_exclusive_group()
-    auth.add_argument("--authority-gains", dest="authority_gains", action="store_true",
-                      default=_DEFAULTS["authority_gains"],
-                      help="on the stance ankle, if the foot's acceleration authority b < "
-                      "mu2 - mu1, keep mu1 + mu2 and set mu2 - mu1 = b/2 (the projection clips "
-                      "u to about +-b, which makes the law an undamped relay; outside the tuning "
-                      "rules: measured, not certified; adapting the knee and hip too settles "
-                      "worse, docs/walking-laws.md)"
-                      + (" (default)" if _DEFAULTS["authority_gains"] else ""))
-    auth.add_argument("--no-authority-gains", dest="authority_gains", action="store_false",
-                      help="the tuned gains on every joint")
-    p.add_argument("--authority-raise-fraction", dest="raise_fraction", default=None,
-                   metavar="F", help="with the authority gains, also raise the gains of every "
-                   "joint whose authority b has room (F b > mu1 + mu2) to the rules' pair of sum "
-                   "F b (within the tuning rules); 'none': no joint "
-                   f"raised (default {_DEFAULTS['authority_raise_fraction']})")
+    _add_simulate_gains(p)
     bal = p.add_mutually_exclusive_group()
     bal.add_argument("--dcm-barrier", dest="dcm_barrier", action="store_true", default=None,
                      help="add the balance barrier to the projection: keep the capture point "
