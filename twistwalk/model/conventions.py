@@ -20,33 +20,21 @@ from typing import Literal
 import numpy as np
 
 from twistwalk.errors import ParameterError, ShapeError
+from twistwalk.robots.declarations import BIPED7
 
 Side = Literal["left", "right"]
 SIDES: tuple[Side, Side] = ("left", "right")
 
 #: URDF joint names in the order used by every joint-space array of the
-#: floating model (after the 3 base coordinates x, z, pitch).
-URDF_JOINTS: tuple[str, ...] = (
-    "left_hip",
-    "left_knee",
-    "left_ankle",
-    "right_hip",
-    "right_knee",
-    "right_ankle",
-)
+#: floating model (after the 3 base coordinates x, z, pitch); declared in the
+#: robot's description (:data:`twistwalk.robots.declarations.BIPED7`).
+URDF_JOINTS: tuple[str, ...] = BIPED7.joints
 
 #: Names of the stance coordinates, in order.
-STANCE_JOINTS: tuple[str, ...] = (
-    "stance_ankle",
-    "stance_knee",
-    "stance_hip",
-    "swing_hip",
-    "swing_knee",
-    "swing_ankle",
-)
+STANCE_JOINTS: tuple[str, ...] = BIPED7.stance_coordinates
 
 #: Contact corners of the feet, frame names in the URDF.
-CONTACT_FRAMES: tuple[str, ...] = ("left_heel", "left_toe", "right_heel", "right_toe")
+CONTACT_FRAMES: tuple[str, ...] = tuple(fr for foot in BIPED7.feet for fr in foot.contact_frames)
 
 #: Gravity used everywhere (m/s^2), spec section 1 (Pinocchio's default).
 GRAVITY_M_S2 = 9.81
