@@ -10,7 +10,7 @@ import pytest
 from twistwalk.errors import ModelError, ParameterError
 from twistwalk.robots import (
     DEFAULT_ROBOT,
-    Foot,
+    Leg,
     UnknownRobotError,
     describe,
     get_robot,
@@ -71,8 +71,24 @@ def test_an_unknown_robot_says_so_in_one_line():
     [
         ({"actuated": ("left_hip", "left_elbow")}, "actuated joints ['left_elbow']"),
         ({"foot_kind": "round"}, "foot_kind='round'"),
-        ({"feet": (Foot("left", "l", ("a",)), Foot("right", "r", ("b",)))}, "2 contact frame"),
-        ({"feet": tuple(reversed(BIPED7.feet))}, "left foot, then the right"),
+        (
+            {
+                "legs": tuple(
+                    Leg(g.side, g.joints, g.links, g.contact_frames[:1]) for g in BIPED7.legs
+                )
+            },
+            "2 contact frame",
+        ),
+        ({"legs": tuple(reversed(BIPED7.legs))}, "left leg, then the right"),
+        (
+            {
+                "legs": (
+                    BIPED7.legs[0],
+                    Leg("right", ("right_hip",), ("right_femur",), BIPED7.legs[1].contact_frames),
+                )
+            },
+            "legs' joints",
+        ),
         ({"unactuated_stance": ("torso_roll",)}, "unactuated ['torso_roll']"),
         ({"relabel": tuple(tuple(1.0 for _ in range(6)) for _ in range(6))}, "R R = I"),
         ({"relabel": ((1.0,),)}, "relabel has shape (1, 1)"),

@@ -443,8 +443,8 @@ class WalkingController:
         """Ankle x (m) and pitch (rad) of foot ``side`` from its corner positions."""
         frames = getattr(contact, "frames", tuple(self._idx))
         pos = np.asarray(contact.position_m)
-        heel = pos[frames.index(f"{side}_heel")]
-        toe = pos[frames.index(f"{side}_toe")]
+        leg = self.biped.robot.leg(side)
+        heel, toe = pos[frames.index(leg.heel)], pos[frames.index(leg.toe)]
         pitch = float(foot_pitch_rad(heel, toe))
         c, s = np.cos(pitch), np.sin(pitch)
         # heel corner = ankle + R(pitch) (heel_x, -d)  (twistwalk.model.feet.point_in_world)

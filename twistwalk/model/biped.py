@@ -33,6 +33,11 @@ from twistwalk.model.conventions import (
     stance_to_urdf_matrix,
 )
 from twistwalk.model.urdf import UrdfInfo, read_urdf
+from twistwalk.robots.declarations import BIPED7
+from twistwalk.robots.description import Leg
+
+#: The robot this model is built for (joint order, legs, feet: its declaration).
+ROBOT = BIPED7
 
 #: Planar rows (x, z, pitch) of a 6D spatial quantity (linear x, y, z, angular x, y, z).
 PLANAR_ROWS = (0, 2, 4)
@@ -103,6 +108,8 @@ class Biped:
     """
 
     def __init__(self, info: UrdfInfo) -> None:
+        #: The robot's declaration (joint order, legs, feet; :mod:`twistwalk.robots`).
+        self.robot = ROBOT
         self.urdf = info
         self.urdf_path: Path = info.path
         self.torque_limit_Nm: np.ndarray = info.torque_limit_Nm.copy()
@@ -112,12 +119,13 @@ class Biped:
         fm = self.floating_model
         self.floating_joint_ids = {name: fm.getJointId(name) for name in URDF_JOINTS}
         self.frame_ids = {}
-        for name in (*CONTACT_FRAMES, "torso", "left_foot", "right_foot"):
+        feet = tuple(leg.foot_link for leg in ROBOT.legs)
+        for name in (*CONTACT_FRAMES, ROBOT.root_link, *feet):
             if not fm.existFrame(name):
                 raise ModelError(f"URDF file {str(info.path)!r} has no frame {name!r} in Pinocchio")
             self.frame_ids[name] = fm.getFrameId(name)
         self._check_feet()
-        self.stance_models = {side: self._build_stance(side) for side in ("left", "right")}
+        self.stance_models = {leg.side: self._build_stance(leg.side) for leg in ROBOT.legs}
         self.stance_datas = {side: m.createData() for side, m in self.stance_models.items()}
         self.total_mass_kg = float(pin.computeTotalMass(fm))
 
@@ -143,19 +151,19 @@ class Biped:
 
     def _check_feet(self) -> None:
         fm = self.floating_model
-        for side in ("left", "right"):
-            heel = fm.frames[self.frame_ids[f"{side}_heel"]].placement.translation
-            toe = fm.frames[self.frame_ids[f"{side}_toe"]].placement.translation
-            foot_joint = fm.frames[self.frame_ids[f"{side}_foot"]].parentJoint
-            for name in ("heel", "toe"):
-                if fm.frames[self.frame_ids[f"{side}_{name}"]].parentJoint != foot_joint:
+        for leg in ROBOT.legs:
+            heel = fm.frames[self.frame_ids[leg.heel]].placement.translation
+            toe = fm.frames[self.frame_ids[leg.toe]].placement.translation
+            foot_joint = fm.frames[self.frame_ids[leg.foot_link]].parentJoint
+            for name in leg.contact_frames:
+                if fm.frames[self.frame_ids[name]].parentJoint != foot_joint:
                     raise ModelError(
-                        f"URDF file {str(self.urdf_path)!r}: frame {side}_{name} is not fixed "
-                        f"to {side}_foot"
+                        f"URDF file {str(self.urdf_path)!r}: frame {name} is not fixed "
+                        f"to {leg.foot_link}"
                     )
             if not (abs(heel[2] - toe[2]) < 1e-12 and toe[0] > heel[0] and heel[2] < 0):
                 raise ModelError(
-                    f"URDF file {str(self.urdf_path)!r}: {side} heel {heel.tolist()} and toe "
+                    f"URDF file {str(self.urdf_path)!r}: {leg.side} heel {heel.tolist()} and toe "
                     f"{toe.tolist()} must lie on a flat sole below the ankle, toe ahead of heel"
                 )
 
@@ -163,19 +171,19 @@ class Biped:
     def sole_depth_m(self) -> float:
         """Height of the ankle axis above a flat sole (from the heel frame of the URDF)."""
         fm = self.floating_model
-        return float(-fm.frames[self.frame_ids["left_heel"]].placement.translation[2])
+        return float(-fm.frames[self.frame_ids[ROBOT.legs[0].heel]].placement.translation[2])
 
     @cached_property
     def heel_x_m(self) -> float:
         """Heel corner x in the foot frame (negative: behind the ankle)."""
         fm = self.floating_model
-        return float(fm.frames[self.frame_ids["left_heel"]].placement.translation[0])
+        return float(fm.frames[self.frame_ids[ROBOT.legs[0].heel]].placement.translation[0])
 
     @cached_property
     def toe_x_m(self) -> float:
         """Toe corner x in the foot frame (positive: ahead of the ankle)."""
         fm = self.floating_model
-        return float(fm.frames[self.frame_ids["left_toe"]].placement.translation[0])
+        return float(fm.frames[self.frame_ids[ROBOT.legs[0].toe]].placement.translation[0])
 
     def _build_stance(self, stance: Side) -> pin.Model:
         """Re-root the URDF tree at the ``stance`` foot (spec section 2 coordinates).
@@ -187,68 +195,60 @@ class Biped:
         placement P_j^-1 to A's frame. Forward joints (swing leg) are copied.
         """
         fm = self.floating_model
-        swing = other_side(stance)
+        lead, trail = ROBOT.leg(stance), ROBOT.leg(other_side(stance))
         jid = {name: fm.getJointId(name) for name in URDF_JOINTS}
         P = {name: fm.jointPlacements[jid[name]] for name in URDF_JOINTS}
-        inertia = {
-            "torso": fm.inertias[1],
-            **{f"{s}_femur": fm.inertias[jid[f"{s}_hip"]] for s in ("left", "right")},
-            **{f"{s}_tibia": fm.inertias[jid[f"{s}_knee"]] for s in ("left", "right")},
-            **{f"{s}_foot": fm.inertias[jid[f"{s}_ankle"]] for s in ("left", "right")},
-        }
+        inertia = {ROBOT.root_link: fm.inertias[1]}
+        for leg in ROBOT.legs:
+            inertia.update(
+                {link: fm.inertias[jid[j]] for j, link in zip(leg.joints, leg.links, strict=True)}
+            )
         m = pin.Model()
-        m.name = f"biped7_stance_{stance}"
+        m.name = f"{ROBOT.name}_stance_{stance}"
         m.gravity.linear = np.array([0.0, 0.0, -GRAVITY_M_S2])
         foot_in_world = pin.SE3(np.eye(3), np.array([0.0, 0.0, self.sole_depth_m]))
         # frames fixed to the world: the stance foot and its corners
         m.addFrame(pin.Frame("stance_foot", 0, 0, foot_in_world, pin.FrameType.OP_FRAME))
-        for corner in ("heel", "toe"):
-            pl = fm.frames[self.frame_ids[f"{stance}_{corner}"]].placement
-            m.addFrame(
-                pin.Frame(f"stance_{corner}", 0, 0, foot_in_world * pl, pin.FrameType.OP_FRAME)
-            )
-        # backward chain: stance ankle, knee, hip
+        for corner in lead.contact_frames:
+            pl = fm.frames[self.frame_ids[corner]].placement
+            m.addFrame(pin.Frame(_role("stance", lead, corner), 0, 0, foot_in_world * pl,
+                                 pin.FrameType.OP_FRAME))  # fmt: skip
+        # backward chain: stance ankle, knee, hip (each joint carries the link above it)
         parent, placement = 0, foot_in_world
-        backward = (("ankle", "tibia"), ("knee", "femur"), ("hip", "torso"))
-        for joint, body in backward:
-            name = f"{stance}_{joint}"
-            j = m.addJoint(parent, pin.JointModelRY(), placement, f"stance_{joint}")
-            body_name = body if body == "torso" else f"{stance}_{body}"
-            Pinv = P[name].inverse()
-            m.appendBodyToJoint(j, Pinv.act(inertia[body_name]), pin.SE3.Identity())
-            m.addFrame(
-                pin.Frame(
-                    "torso" if body == "torso" else f"stance_{body}",
-                    j,
-                    0,
-                    Pinv,
-                    pin.FrameType.OP_FRAME,
-                )
-            )
+        for i in reversed(range(len(lead.joints))):
+            joint = lead.joints[i]
+            body = lead.links[i - 1] if i > 0 else ROBOT.root_link
+            j = m.addJoint(parent, pin.JointModelRY(), placement, _role("stance", lead, joint))
+            Pinv = P[joint].inverse()
+            m.appendBodyToJoint(j, Pinv.act(inertia[body]), pin.SE3.Identity())
+            frame = body if body == ROBOT.root_link else _role("stance", lead, body)
+            m.addFrame(pin.Frame(frame, j, 0, Pinv, pin.FrameType.OP_FRAME))
             parent, placement = j, Pinv
         torso_joint, torso_in_joint = parent, placement
         m.addFrame(pin.Frame("hip", torso_joint, 0, torso_in_joint, pin.FrameType.OP_FRAME))
         # forward chain: swing hip, knee, ankle
         parent = torso_joint
-        forward = (("hip", "femur"), ("knee", "tibia"), ("ankle", "foot"))
-        for k, (joint, body) in enumerate(forward):
-            name = f"{swing}_{joint}"
-            pl = torso_in_joint * P[name] if k == 0 else P[name]
-            j = m.addJoint(parent, pin.JointModelRY(), pl, f"swing_{joint}")
-            m.appendBodyToJoint(j, inertia[f"{swing}_{body}"], pin.SE3.Identity())
-            m.addFrame(pin.Frame(f"swing_{body}", j, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+        for k, (joint, body) in enumerate(zip(trail.joints, trail.links, strict=True)):
+            pl = torso_in_joint * P[joint] if k == 0 else P[joint]
+            j = m.addJoint(parent, pin.JointModelRY(), pl, _role("swing", trail, joint))
+            m.appendBodyToJoint(j, inertia[body], pin.SE3.Identity())
+            m.addFrame(pin.Frame(_role("swing", trail, body), j, 0, pin.SE3.Identity(),
+                                 pin.FrameType.OP_FRAME))  # fmt: skip
             parent = j
-        m.addFrame(pin.Frame("swing_ankle", parent, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
-        for corner in ("heel", "toe"):
-            pl = fm.frames[self.frame_ids[f"{swing}_{corner}"]].placement
-            m.addFrame(pin.Frame(f"swing_{corner}", parent, 0, pl, pin.FrameType.OP_FRAME))
+        m.addFrame(pin.Frame(_role("swing", trail, trail.joints[-1]), parent, 0,
+                             pin.SE3.Identity(), pin.FrameType.OP_FRAME))  # fmt: skip
+        for corner in trail.contact_frames:
+            pl = fm.frames[self.frame_ids[corner]].placement
+            m.addFrame(pin.Frame(_role("swing", trail, corner), parent, 0, pl,
+                                 pin.FrameType.OP_FRAME))  # fmt: skip
         return m
 
     # ------------------------------------------------------------------ stance model
     def stance_foot_mass_kg(self, stance: str = "left") -> float:
         """Mass of the stance foot (fixed to the ground in the stance model)."""
         stance = check_side(stance)
-        return float(self.floating_model.inertias[self.floating_joint_ids[f"{stance}_ankle"]].mass)
+        ankle = ROBOT.leg(stance).joints[-1]
+        return float(self.floating_model.inertias[self.floating_joint_ids[ankle]].mass)
 
     def stance_dynamics(
         self, q: np.ndarray, v: np.ndarray, stance: str = "left"
@@ -304,7 +304,7 @@ class Biped:
         # spatial force on the tibia subtree, about the world origin (joint 1's parent is the
         # world, so liMi[1], which RNEA updates, is its world placement; oMi is not updated)
         f_world = d.liMi[1].act(d.f[1])
-        foot = self.floating_model.inertias[self.floating_joint_ids[f"{stance}_ankle"]]
+        foot = self.floating_model.inertias[self.floating_joint_ids[ROBOT.leg(stance).joints[-1]]]
         foot_com = m.frames[m.getFrameId("stance_foot")].placement.act(foot.lever)
         weight = np.array([0.0, 0.0, foot.mass * GRAVITY_M_S2])
         force = f_world.linear + weight
@@ -416,10 +416,10 @@ class Biped:
         pin.forwardKinematics(fm, fd, q9, v9)
         pin.updateFramePlacements(fm, fd)
         out = {}
-        for name in (*CONTACT_FRAMES, "torso"):
+        for name in (*CONTACT_FRAMES, ROBOT.root_link):
             fid = self.frame_ids[name]
             J = pin.getFrameJacobian(fm, fd, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2], :]
-            out["hip" if name == "torso" else name] = PointKinematics(
+            out["hip" if name == ROBOT.root_link else name] = PointKinematics(
                 position_m=fd.oMf[fid].translation[[0, 2]].copy(),
                 velocity_m_s=J @ v9,
                 jacobian=J.copy(),
@@ -432,7 +432,7 @@ class Biped:
         q9 = as_vector(q9, "q9", 9)
         fm, fd = self.floating_model, self.floating_data
         J = pin.computeFrameJacobian(
-            fm, fd, q9, self.frame_ids[f"{side}_foot"], pin.LOCAL_WORLD_ALIGNED
+            fm, fd, q9, self.frame_ids[ROBOT.leg(side).foot_link], pin.LOCAL_WORLD_ALIGNED
         )
         return J[list(PLANAR_ROWS), :].copy()
 
@@ -467,7 +467,7 @@ class Biped:
     def _leg_bottom_z(self) -> float:
         fm, fd = self.floating_model, self.floating_data
         pin.framesForwardKinematics(fm, fd, np.zeros(9))
-        return float(fd.oMf[self.frame_ids["left_heel"]].translation[2])
+        return float(fd.oMf[self.frame_ids[ROBOT.legs[0].heel]].translation[2])
 
     @cached_property
     def symbolic(self):  # -> twistwalk.model.symbolic.SymbolicBiped
@@ -475,6 +475,11 @@ class Biped:
         from twistwalk.model.symbolic import SymbolicBiped
 
         return SymbolicBiped(self)
+
+
+def _role(role: str, leg: Leg, name: str) -> str:
+    """Return the stance model's name of a leg's joint, link or frame (``swing_toe``)."""
+    return f"{role}_{name.removeprefix(f'{leg.side}_')}"
 
 
 def load_biped(urdf_path: str | Path | None = None) -> Biped:

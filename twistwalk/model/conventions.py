@@ -34,7 +34,7 @@ URDF_JOINTS: tuple[str, ...] = BIPED7.joints
 STANCE_JOINTS: tuple[str, ...] = BIPED7.stance_coordinates
 
 #: Contact corners of the feet, frame names in the URDF.
-CONTACT_FRAMES: tuple[str, ...] = tuple(fr for foot in BIPED7.feet for fr in foot.contact_frames)
+CONTACT_FRAMES: tuple[str, ...] = BIPED7.contact_frames
 
 #: Gravity used everywhere (m/s^2), spec section 1 (Pinocchio's default).
 GRAVITY_M_S2 = 9.81

@@ -36,6 +36,7 @@ from twistwalk.model.conventions import (
     relabel,
     stance_to_urdf_matrix,
 )
+from twistwalk.robots.declarations import BIPED7 as ROBOT
 
 if TYPE_CHECKING:
     from twistwalk.model.biped import Biped
@@ -142,15 +143,17 @@ def impact_map(
     q9, v9m = biped.stance_to_floating(q, v_minus, stance)
     pts = biped.floating_points(q9)
     v9p, landing, toe = _solve_impact(biped, q9, v9m, pts, stance, swing, mode)
-    heel_vz = float(pts[f"{stance}_heel"].jacobian[1] @ v9p)
-    toe_vz = float(pts[f"{stance}_toe"].jacobian[1] @ v9p)
+    heel_vz = float(pts[ROBOT.leg(stance).heel].jacobian[1] @ v9p)
+    toe_vz = float(pts[ROBOT.leg(stance).toe].jacobian[1] @ v9p)
     h = biped.sole_depth_m
     cop = float(-(landing[2] + h * landing[0]) / landing[1]) if landing[1] != 0 else float("nan")
     margins = _impact_margins(
         biped, mode, landing, toe, cop, heel_vz, toe_vz, friction_coefficient, normal_impulse_tol_Ns
     )
     P_new = stance_to_urdf_matrix(swing)
-    gap = max(abs(pts[f"{swing}_heel"].position_m[1]), abs(pts[f"{swing}_toe"].position_m[1]))
+    gap = max(
+        abs(pts[ROBOT.leg(swing).heel].position_m[1]), abs(pts[ROBOT.leg(swing).toe].position_m[1])
+    )
     return ImpactResult(
         mode=mode,
         stance=stance,
@@ -187,7 +190,7 @@ def _solve_impact(
     E_land = biped.foot_jacobian(q9, swing)
     rows = [E_land]
     if mode == "toe-held":
-        rows.append(pts[f"{stance}_toe"].jacobian)
+        rows.append(pts[ROBOT.leg(stance).toe].jacobian)
     E = np.vstack(rows)
     k = E.shape[0]
     K = np.block([[M, -E.T], [E, np.zeros((k, k))]])

@@ -39,6 +39,7 @@ from twistwalk.model.conventions import (
     other_side,
     stance_to_urdf_matrix,
 )
+from twistwalk.robots.declarations import BIPED7 as ROBOT
 
 if TYPE_CHECKING:
     from twistwalk.model.biped import Biped
@@ -130,7 +131,7 @@ class SymbolicBiped:
             "floating_dynamics", [q9, v9], [M, h], ["q9", "v9"], ["M", "b"]
         )
         self._floating_points = {}
-        for name in ("left_heel", "left_toe", "right_heel", "right_toe", "torso"):
+        for name in (*ROBOT.contact_frames, ROBOT.root_link):
             J = self._frame_J9(name, q9)[:2, :]
             self._floating_points[name] = cs.Function(
                 f"point_{name}",
@@ -140,8 +141,10 @@ class SymbolicBiped:
                 ["p", "v", "J"],
             )
         self.foot_jacobian = {
-            side: cs.Function(f"foot_jacobian_{side}", [q9], [self._frame_J9(f"{side}_foot", q9)])
-            for side in ("left", "right")
+            leg.side: cs.Function(
+                f"foot_jacobian_{leg.side}", [q9], [self._frame_J9(leg.foot_link, q9)]
+            )
+            for leg in ROBOT.legs
         }
 
     def floating_point(self, name: str) -> cs.Function:
@@ -230,12 +233,12 @@ class SymbolicBiped:
     ) -> None:
         """Build ``stance_points[stance]``: positions and velocities of the named points."""
         frames = {
-            "stance_heel": f"{stance}_heel",
-            "stance_toe": f"{stance}_toe",
-            "swing_heel": f"{swing}_heel",
-            "swing_toe": f"{swing}_toe",
-            "swing_ankle": f"{swing}_foot",
-            "hip": "torso",
+            "stance_heel": ROBOT.leg(stance).heel,
+            "stance_toe": ROBOT.leg(stance).toe,
+            "swing_heel": ROBOT.leg(swing).heel,
+            "swing_toe": ROBOT.leg(swing).toe,
+            "swing_ankle": ROBOT.leg(swing).foot_link,
+            "hip": ROBOT.root_link,
         }
         pos, vel = [], []
         for frame in frames.values():
@@ -256,9 +259,9 @@ class SymbolicBiped:
         Pn = cs.DM(stance_to_urdf_matrix(swing))
         vminus = cs.SX.sym("v_minus", 6)
         v9m = cs.substitute(v9, v, vminus)
-        E_land = self._frame_J9(f"{swing}_foot", q9)
-        E_toe = self._frame_J9(f"{stance}_toe", q9)[:2, :]
-        heel_J = self._frame_J9(f"{stance}_heel", q9)[1, :]
+        E_land = self._frame_J9(ROBOT.leg(swing).foot_link, q9)
+        E_toe = self._frame_J9(ROBOT.leg(stance).toe, q9)[:2, :]
+        heel_J = self._frame_J9(ROBOT.leg(stance).heel, q9)[1, :]
         toe_J = E_toe[1, :]
         for mode, E in (("toe-held", cs.vertcat(E_land, E_toe)), ("released", E_land)):
             k = E.shape[0]

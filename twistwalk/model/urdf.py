@@ -16,19 +16,12 @@ import numpy as np
 
 from twistwalk.errors import ModelError
 from twistwalk.model.conventions import CONTACT_FRAMES, URDF_JOINTS
+from twistwalk.robots.declarations import BIPED7 as ROBOT
 
 __all__ = ["REQUIRED_LINKS", "UrdfInfo", "default_urdf_path", "read_urdf", "scaled_urdf_text"]
 
 #: Links every biped URDF must have.
-REQUIRED_LINKS: tuple[str, ...] = (
-    "torso",
-    "left_femur",
-    "left_tibia",
-    "left_foot",
-    "right_femur",
-    "right_tibia",
-    "right_foot",
-) + CONTACT_FRAMES
+REQUIRED_LINKS: tuple[str, ...] = ROBOT.links + CONTACT_FRAMES
 
 
 def default_urdf_path() -> Path:

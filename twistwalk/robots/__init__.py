@@ -11,7 +11,7 @@ from __future__ import annotations
 from twistwalk.robots.description import (
     BASE_COORDINATES,
     FOOT_KINDS,
-    Foot,
+    Leg,
     RobotDeclaration,
     RobotDescription,
     describe,
@@ -28,7 +28,7 @@ __all__ = [
     "BASE_COORDINATES",
     "DEFAULT_ROBOT",
     "FOOT_KINDS",
-    "Foot",
+    "Leg",
     "RobotDeclaration",
     "RobotDescription",
     "UnknownRobotError",

@@ -7,7 +7,7 @@ URDF when the robot is described.
 
 from __future__ import annotations
 
-from twistwalk.robots.description import Foot, RobotDeclaration
+from twistwalk.robots.description import Leg, RobotDeclaration
 
 __all__ = ["BIPED7", "RABBIT"]
 
@@ -23,9 +23,15 @@ BIPED7 = RobotDeclaration(
     joints=("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle"),
     actuated=("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle"),
     foot_kind="flat",
-    feet=(
-        Foot("left", "left_foot", ("left_heel", "left_toe")),
-        Foot("right", "right_foot", ("right_heel", "right_toe")),
+    root_link="torso",
+    legs=tuple(
+        Leg(
+            side,
+            (f"{side}_hip", f"{side}_knee", f"{side}_ankle"),
+            (f"{side}_femur", f"{side}_tibia", f"{side}_foot"),
+            (f"{side}_heel", f"{side}_toe"),
+        )
+        for side in ("left", "right")
     ),
     stance_coordinates=(
         "stance_ankle",
@@ -48,9 +54,15 @@ RABBIT = RobotDeclaration(
     joints=("left_hip", "left_knee", "right_hip", "right_knee"),
     actuated=("left_hip", "left_knee", "right_hip", "right_knee"),
     foot_kind="point",
-    feet=(
-        Foot("left", "left_foot_point", ("left_foot_point",)),
-        Foot("right", "right_foot_point", ("right_foot_point",)),
+    root_link="torso",
+    legs=tuple(
+        Leg(
+            side,
+            (f"{side}_hip", f"{side}_knee"),
+            (f"{side}_femur", f"{side}_tibia"),
+            (f"{side}_foot_point",),
+        )
+        for side in ("left", "right")
     ),
     stance_coordinates=("pitch_torso", "stance_hip", "stance_knee", "swing_hip", "swing_knee"),
     unactuated_stance=("pitch_torso",),

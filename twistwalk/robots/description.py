@@ -26,7 +26,7 @@ from twistwalk.errors import ModelError, ParameterError
 __all__ = [
     "BASE_COORDINATES",
     "FOOT_KINDS",
-    "Foot",
+    "Leg",
     "RobotDeclaration",
     "RobotDescription",
     "describe",
@@ -40,19 +40,53 @@ FootKind = Literal["flat", "point"]
 
 
 @dataclass(frozen=True)
-class Foot:
-    """One foot: the side, the link that carries it and its contact frames.
+class Leg:
+    """One leg: its side, its joints and links from the hip down, its foot's contact frames.
 
-    ``contact_frames`` is ``(heel, toe)`` for a flat foot, ``(point,)`` for a point foot.
+    ``contact_frames`` is ``(heel, toe)`` for a flat foot, ``(point,)`` for a point
+    foot; the last link carries them.
     """
 
     side: str
-    link: str
+    joints: tuple[str, ...]
+    links: tuple[str, ...]
     contact_frames: tuple[str, ...]
 
     def __post_init__(self) -> None:
-        if not self.contact_frames:
-            raise ParameterError(f"foot {self.side!r}: give at least one contact frame")
+        if not (self.joints and self.links and self.contact_frames):
+            raise ParameterError(f"leg {self.side!r}: give its joints, links and contact frames")
+        if len(self.links) != len(self.joints):
+            raise ParameterError(
+                f"leg {self.side!r}: one link per joint (the link each joint moves), got "
+                f"{len(self.joints)} joints and {len(self.links)} links"
+            )
+
+    @property
+    def foot_link(self) -> str:
+        """The link that carries the contact frames (the last one)."""
+        return self.links[-1]
+
+    def joint(self, role: str) -> str:
+        """Return the joint of ``role`` (``"hip"``, ``"knee"``, ``"ankle"``: its name's ending)."""
+        for name in self.joints:
+            if name.endswith(role):
+                return name
+        raise ParameterError(f"leg {self.side!r} has no {role!r} joint among {self.joints}")
+
+    @property
+    def heel(self) -> str:
+        """A flat foot's heel corner frame."""
+        return self._corner(0)
+
+    @property
+    def toe(self) -> str:
+        """A flat foot's toe corner frame."""
+        return self._corner(1)
+
+    def _corner(self, i: int) -> str:
+        if len(self.contact_frames) != 2:
+            raise ParameterError(f"leg {self.side!r} has a point foot: no heel or toe corner")
+        return self.contact_frames[i]
 
 
 @dataclass(frozen=True)
@@ -73,8 +107,10 @@ class RobotDeclaration:
         The joints with a motor (a subset of ``joints``).
     foot_kind : {"flat", "point"}
         The feet's shape.
-    feet : tuple of Foot
-        One per leg, left first.
+    root_link : str
+        The URDF's root link (the floating model's base).
+    legs : tuple of Leg
+        Left first.
     stance_coordinates : tuple of str
         The single-support model's coordinates, in order.
     unactuated_stance : tuple of str
@@ -91,7 +127,8 @@ class RobotDeclaration:
     joints: tuple[str, ...]
     actuated: tuple[str, ...]
     foot_kind: FootKind
-    feet: tuple[Foot, ...]
+    root_link: str
+    legs: tuple[Leg, ...]
     stance_coordinates: tuple[str, ...]
     unactuated_stance: tuple[str, ...]
     relabel: tuple[tuple[float, ...], ...]
@@ -109,14 +146,19 @@ class RobotDeclaration:
                 f"{where}: foot_kind={self.foot_kind!r} is not one of {FOOT_KINDS}"
             )
         corners = 2 if self.foot_kind == "flat" else 1
-        for foot in self.feet:
-            if len(foot.contact_frames) != corners:
+        for leg in self.legs:
+            if len(leg.contact_frames) != corners:
                 raise ParameterError(
                     f"{where}: a {self.foot_kind} foot has {corners} contact frame(s), the "
-                    f"{foot.side} foot declares {foot.contact_frames}"
+                    f"{leg.side} foot declares {leg.contact_frames}"
                 )
-        if [f.side for f in self.feet] != ["left", "right"]:
-            raise ParameterError(f"{where}: declare the left foot, then the right foot")
+        if [leg.side for leg in self.legs] != ["left", "right"]:
+            raise ParameterError(f"{where}: declare the left leg, then the right leg")
+        leg_joints = [j for leg in self.legs for j in leg.joints]
+        if sorted(leg_joints) != sorted(self.joints):
+            raise ParameterError(
+                f"{where}: the legs' joints {leg_joints} must be the joints {self.joints}"
+            )
         stray = sorted(set(self.unactuated_stance) - set(self.stance_coordinates))
         if stray:
             raise ParameterError(f"{where}: unactuated {stray} are not stance coordinates")
@@ -129,6 +171,24 @@ class RobotDeclaration:
             raise ParameterError(f"{where}: relabel has shape {R.shape}, expected ({n}, {n})")
         if not np.allclose(R @ R, np.eye(n), atol=1e-12):
             raise ParameterError(f"{where}: relabelling twice must be the identity (R R = I)")
+
+    @property
+    def contact_frames(self) -> tuple[str, ...]:
+        """Every contact frame, left leg first (heel then toe for flat feet)."""
+        return tuple(fr for leg in self.legs for fr in leg.contact_frames)
+
+    @property
+    def links(self) -> tuple[str, ...]:
+        """The root link, then each leg's links from the hip down, left leg first."""
+        return (self.root_link, *(link for leg in self.legs for link in leg.links))
+
+    def leg(self, side: str) -> Leg:
+        """Return the leg of ``side``; :class:`ParameterError` names the sides otherwise."""
+        for leg in self.legs:
+            if leg.side == side:
+                return leg
+        sides = [leg.side for leg in self.legs]
+        raise ParameterError(f"robot {self.name!r} has no {side!r} leg; its sides are {sides}")
 
 
 @dataclass(frozen=True)
@@ -163,7 +223,7 @@ class RobotDescription:
     @property
     def contact_frames(self) -> tuple[str, ...]:
         """Every contact frame, left foot first (heel then toe for flat feet)."""
-        return tuple(fr for foot in self.declaration.feet for fr in foot.contact_frames)
+        return self.declaration.contact_frames
 
     @property
     def nq(self) -> int:
@@ -180,13 +240,9 @@ class RobotDescription:
         """The relabelling at impact as a fresh array (stance coordinates)."""
         return np.array(self.declaration.relabel, dtype=float)
 
-    def foot(self, side: str) -> Foot:
-        """Return the foot of ``side``; :class:`ParameterError` names the sides otherwise."""
-        for foot in self.declaration.feet:
-            if foot.side == side:
-                return foot
-        sides = [f.side for f in self.declaration.feet]
-        raise ParameterError(f"robot {self.declaration.name!r} has no {side!r} foot; sides {sides}")
+    def leg(self, side: str) -> Leg:
+        """Return the leg of ``side`` (:meth:`RobotDeclaration.leg`)."""
+        return self.declaration.leg(side)
 
 
 def describe(declaration: RobotDeclaration, urdf_path: str | Path) -> RobotDescription:
@@ -209,9 +265,7 @@ def describe(declaration: RobotDeclaration, urdf_path: str | Path) -> RobotDescr
             f"robot {declaration.name!r}: URDF {str(path)!r} is not XML: {exc}"
         ) from None
     links = {el.get("name") for el in root.findall("link")}
-    wanted = [f.link for f in declaration.feet] + list(
-        fr for f in declaration.feet for fr in f.contact_frames
-    )
+    wanted = [*declaration.links, *declaration.contact_frames]
     missing = [name for name in wanted if name not in links]
     if missing:
         raise ModelError(
