@@ -30,6 +30,7 @@ from twistwalk.cli.common import _flag_message as _flag_message
 from twistwalk.cli.common import _NotImplementedYet as _NotImplementedYet
 from twistwalk.cli.common import _number as _number
 from twistwalk.cli.common import _reference_arg as _reference_arg
+from twistwalk.cli.robots import add_robot_flag, command_for
 from twistwalk.errors import TwistwalkError
 
 __all__ = ["EXIT_MESSAGES", "ExitCode", "build_parser", "main"]
@@ -129,6 +130,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         if command is None or name == command:
             module = importlib.import_module(f"{__name__}.{name}")
             getattr(module, f"_add_{name}")(sub)
+            add_robot_flag(sub.choices[name])
         else:
             sub.add_parser(name, add_help=False)
     return parser
@@ -145,7 +147,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(args.func(args) or 0)
+        return int(command_for(args.command, args)(args) or 0)
     except TwistwalkError as exc:
         msg = " ".join(str(exc).split())
         print(f"twistwalk: error: {msg}", file=sys.stderr)

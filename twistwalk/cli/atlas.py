@@ -18,26 +18,61 @@ def _add_atlas(sub: argparse._SubParsersAction) -> None:
             "is not solved again. --walk DIR walks every verified gait of an atlas instead."
         ),
     )
-    p.add_argument("--speeds", default=None, metavar="A:B:N|V,V,...",
-                   help="speeds in m/s, START:STOP:COUNT or a list (default 0.3:0.7:5)")
+    p.add_argument(
+        "--speeds",
+        default=None,
+        metavar="A:B:N|V,V,...",
+        help="speeds in m/s, START:STOP:COUNT or a list (default 0.3:0.7:5)",
+    )
     axis = p.add_mutually_exclusive_group()
-    axis.add_argument("--step-times", dest="step_times", default=None, metavar="A:B:N|T,T,...",
-                      help="step times in s (default 0.45:0.61:3)")
-    axis.add_argument("--step-lengths", dest="step_lengths", default=None,
-                      metavar="A:B:N|L,L,...", help="step lengths in m instead of step times")
-    p.add_argument("--intervals", type=int, default=None,
-                   help="collocation intervals of every gait (default 20)")
+    axis.add_argument(
+        "--step-times",
+        dest="step_times",
+        default=None,
+        metavar="A:B:N|T,T,...",
+        help="step times in s (default 0.45:0.61:3)",
+    )
+    axis.add_argument(
+        "--step-lengths",
+        dest="step_lengths",
+        default=None,
+        metavar="A:B:N|L,L,...",
+        help="step lengths in m instead of step times",
+    )
+    p.add_argument(
+        "--intervals",
+        type=int,
+        default=None,
+        help="collocation intervals of every gait (default 20)",
+    )
     p.add_argument("--out", default="atlas", metavar="DIR", help="atlas directory (atlas)")
-    p.add_argument("--new", action="store_true",
-                   help="delete an atlas of another grid or options in DIR and start again")
-    p.add_argument("--compare-cold", dest="compare_cold", type=int, default=3, metavar="K",
-                   help="also solve K warm-started cells cold, for the comparison (default 3)")
-    p.add_argument("--primal-warm-start", dest="primal", action="store_true",
-                   help="warm-start from the neighbour's motion only, not its IPOPT multipliers")
+    p.add_argument(
+        "--new",
+        action="store_true",
+        help="delete an atlas of another grid or options in DIR and start again",
+    )
+    p.add_argument(
+        "--compare-cold",
+        dest="compare_cold",
+        type=int,
+        default=3,
+        metavar="K",
+        help="also solve K warm-started cells cold, for the comparison (default 3)",
+    )
+    p.add_argument(
+        "--primal-warm-start",
+        dest="primal",
+        action="store_true",
+        help="warm-start from the neighbour's motion only, not its IPOPT multipliers",
+    )
     p.add_argument("--no-figures", action="store_true", help="write no figures")
-    p.add_argument("--walk", default=None, metavar="DIR",
-                   help="walk every verified gait of the atlas in DIR 8 steps with the push "
-                   "(default controller) and write DIR/walking.md; builds nothing")
+    p.add_argument(
+        "--walk",
+        default=None,
+        metavar="DIR",
+        help="walk every verified gait of the atlas in DIR 8 steps with the push "
+        "(default controller) and write DIR/walking.md; builds nothing",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=_cmd_atlas)
 
@@ -53,8 +88,11 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     from twistwalk.model import load_biped
 
     if args.walk is not None:
-        given = [f for f in ("speeds", "step_times", "step_lengths", "intervals")
-                 if getattr(args, f) is not None]
+        given = [
+            f
+            for f in ("speeds", "step_times", "step_lengths", "intervals")
+            if getattr(args, f) is not None
+        ]
         if given or args.new:
             flags = ", ".join("--" + g.replace("_", "-") for g in given) or "--new"
             raise ParameterError(f"--walk DIR walks an existing atlas; it does not go with {flags}")
@@ -62,11 +100,18 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     if args.compare_cold < 0:
         raise ParameterError(f"--compare-cold {args.compare_cold} must be >= 0")
     axis = "step_length" if args.step_lengths is not None else "step_time"
-    flag, text = (("--step-lengths", args.step_lengths) if axis == "step_length"
-                  else ("--step-times", args.step_times or DEFAULT_STEP_TIMES))
+    flag, text = (
+        ("--step-lengths", args.step_lengths)
+        if axis == "step_length"
+        else ("--step-times", args.step_times or DEFAULT_STEP_TIMES)
+    )
     base = GaitOptions() if args.intervals is None else GaitOptions(intervals=args.intervals)
-    grid = AtlasGrid(parse_values("--speeds", args.speeds or DEFAULT_SPEEDS), axis,
-                     parse_values(flag, text), base)
+    grid = AtlasGrid(
+        parse_values("--speeds", args.speeds or DEFAULT_SPEEDS),
+        axis,
+        parse_values(flag, text),
+        base,
+    )
     biped = load_biped()
     err = sys.stderr
     total = grid.shape[0] * grid.shape[1]
@@ -74,16 +119,24 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     def report(e: dict) -> None:
         print("  " + cell_line(e), file=err, flush=True)
 
-    print(f"twistwalk atlas: {grid.shape[0]} speeds x {grid.shape[1]} {axis.replace('_', ' ')}s "
-          f"= {total} cells, {grid.base.intervals} intervals, in {args.out}", file=err, flush=True)
+    print(
+        f"twistwalk atlas: {grid.shape[0]} speeds x {grid.shape[1]} {axis.replace('_', ' ')}s "
+        f"= {total} cells, {grid.base.intervals} intervals, in {args.out}",
+        file=err,
+        flush=True,
+    )
     try:
-        index = build_atlas(grid, args.out, new=args.new, biped=biped, on_cell=report,
-                            dual=not args.primal)
+        index = build_atlas(
+            grid, args.out, new=args.new, biped=biped, on_cell=report, dual=not args.primal
+        )
         if args.compare_cold:
             index = cold_comparison(args.out, args.compare_cold, biped)
     except KeyboardInterrupt:
-        print(f"twistwalk atlas: interrupted; the finished cells are kept in "
-              f"{args.out}/atlas.json: run the same command to resume", file=err)
+        print(
+            f"twistwalk atlas: interrupted; the finished cells are kept in "
+            f"{args.out}/atlas.json: run the same command to resume",
+            file=err,
+        )
         return 130
     figures = []
     if not args.no_figures:
@@ -106,14 +159,19 @@ def _atlas_walk(atlas_dir: str, as_json: bool) -> int:
     from twistwalk.atlas.walk import walk_atlas
 
     def report(r: dict) -> None:
-        print(f"  {r['cell']}: {'FELL at step ' + str(r['fall_step']) if r['fell'] else 'walked'}"
-              f", settling max {r['tolerance_settling_max_s']}, {r['wall_time_s']:.1f} s",
-              file=sys.stderr, flush=True)
+        print(
+            f"  {r['cell']}: {'FELL at step ' + str(r['fall_step']) if r['fell'] else 'walked'}"
+            f", settling max {r['tolerance_settling_max_s']}, {r['wall_time_s']:.1f} s",
+            file=sys.stderr,
+            flush=True,
+        )
 
     rows = walk_atlas(atlas_dir, on_row=report)
     if as_json:
         print(json.dumps(rows, allow_nan=False))
     else:
-        print(f"{len(rows)} gaits walked, {sum(r['fell'] for r in rows)} fell; "
-              f"table in {atlas_dir}/walking.md")
+        print(
+            f"{len(rows)} gaits walked, {sum(r['fell'] for r in rows)} fell; "
+            f"table in {atlas_dir}/walking.md"
+        )
     return 0

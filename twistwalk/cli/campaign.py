@@ -21,18 +21,35 @@ def _add_campaign(sub: argparse._SubParsersAction) -> None:
             "'twistwalk campaign --report DIR' redraws the report from the store."
         ),
     )
-    p.add_argument("spec", nargs="?", default=None, metavar="SPEC",
-                   help="TOML spec file or preset name")
-    p.add_argument("--out", default=None, metavar="DIR",
-                   help="campaign directory (default runs/<spec name>)")
-    p.add_argument("--workers", default=None, metavar="N",
-                   help="worker processes of the LocalCluster (default: the number of cores)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="use an existing Dask scheduler (tcp://HOST:PORT) instead")
-    p.add_argument("--new", action="store_true",
-                   help="DIR holds another spec: keep it as results.sqlite.<hash>, start anew")
-    p.add_argument("--report", default=None, metavar="DIR",
-                   help="only redraw the report of the campaign stored in DIR")
+    p.add_argument(
+        "spec", nargs="?", default=None, metavar="SPEC", help="TOML spec file or preset name"
+    )
+    p.add_argument(
+        "--out", default=None, metavar="DIR", help="campaign directory (default runs/<spec name>)"
+    )
+    p.add_argument(
+        "--workers",
+        default=None,
+        metavar="N",
+        help="worker processes of the LocalCluster (default: the number of cores)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="use an existing Dask scheduler (tcp://HOST:PORT) instead",
+    )
+    p.add_argument(
+        "--new",
+        action="store_true",
+        help="DIR holds another spec: keep it as results.sqlite.<hash>, start anew",
+    )
+    p.add_argument(
+        "--report",
+        default=None,
+        metavar="DIR",
+        help="only redraw the report of the campaign stored in DIR",
+    )
     p.add_argument("--no-figures", action="store_true", help="report without figures")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -53,8 +70,11 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
         raise ParameterError("'twistwalk campaign' needs exactly one of SPEC or --report DIR")
     if args.report is not None:
         paths = write_report(args.report, figures=not args.no_figures)
-        print(json.dumps({k: str(v) for k, v in paths.items()}) if args.json
-              else f"wrote {', '.join(sorted(paths))} to {args.report}")
+        print(
+            json.dumps({k: str(v) for k, v in paths.items()})
+            if args.json
+            else f"wrote {', '.join(sorted(paths))} to {args.report}"
+        )
         return 0
     workers = None
     if args.workers is not None:
@@ -78,8 +98,14 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     try:
-        summary = run_campaign(spec, out, workers=workers, scheduler=args.scheduler,
-                               new=args.new, stream=None if args.quiet else sys.stderr)
+        summary = run_campaign(
+            spec,
+            out,
+            workers=workers,
+            scheduler=args.scheduler,
+            new=args.new,
+            stream=None if args.quiet else sys.stderr,
+        )
     except CampaignInterrupted as exc:
         print(f"twistwalk: {exc}", file=sys.stderr)
         return 130
@@ -92,14 +118,18 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(d, allow_nan=False))
     else:
-        print(f"campaign {spec.name} ({spec.spec_hash}): {summary.stored} of {summary.total} runs "
-              f"stored ({summary.new_rows} new, {summary.skipped} resumed, {summary.errors} "
-              f"error rows), {summary.workers} workers, {summary.wall_time_s:.1f} s"
-              + ("" if summary.runs_per_s is None else f" ({summary.runs_per_s:.2f} runs/s)")
-              + "; wrote "
-              f"{', '.join(sorted(paths))} to {out}")
+        print(
+            f"campaign {spec.name} ({spec.spec_hash}): {summary.stored} of {summary.total} runs "
+            f"stored ({summary.new_rows} new, {summary.skipped} resumed, {summary.errors} "
+            f"error rows), {summary.workers} workers, {summary.wall_time_s:.1f} s"
+            + ("" if summary.runs_per_s is None else f" ({summary.runs_per_s:.2f} runs/s)")
+            + "; wrote "
+            f"{', '.join(sorted(paths))} to {out}"
+        )
     if summary.unfinished:
         rid, why = summary.unfinished[0]
-        raise CampaignError(f"{len(summary.unfinished)} runs did not finish (first: {rid}: "
-                            f"{why}); their rows are not stored: run the same command to resume")
+        raise CampaignError(
+            f"{len(summary.unfinished)} runs did not finish (first: {rid}: "
+            f"{why}); their rows are not stored: run the same command to resume"
+        )
     return 0

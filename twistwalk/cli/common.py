@@ -64,7 +64,7 @@ def _flag_message(exc: Exception, flags: dict[str, str], texts: dict[str, str]) 
         rest = msg[value_end:] if value_end > 0 else ""
         rest = re.sub(rf"\b{name}\b", flags[name], rest)
         rest = re.sub(r" violates 0 < \S+ < inf", " must be a number > 0", rest)
-        return f"{flags[name]} {texts.get(name, msg[m.end():value_end])!r}{rest}"
+        return f"{flags[name]} {texts.get(name, msg[m.end() : value_end])!r}{rest}"
     return msg
 
 

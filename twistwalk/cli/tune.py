@@ -145,8 +145,14 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         mu1 = number("--gains MU1", parts[0].strip())
         mu2 = number("--gains MU2", parts[1].strip())
     cert_gains = None
-    texts = {"N": args.N, "r0": args.r0, "settling_time_s": args.settling_time,
-             "td": args.settling_time, "eps": args.boundary_layer, **vars(args)}
+    texts = {
+        "N": args.N,
+        "r0": args.r0,
+        "settling_time_s": args.settling_time,
+        "td": args.settling_time,
+        "eps": args.boundary_layer,
+        **vars(args),
+    }
     try:
         if args.certified:
             cert_gains = certified_gains(N, r0, td)
@@ -214,7 +220,8 @@ def _authority_text(a: dict | None) -> str:
     lines = [
         f"acceleration authority of the foot (rad/s^2, {auth['samples']} samples of the "
         f"reference; push bound included): mu1 + mu2 = {a['peak_rad_s2']:.4g}",
-        "  " + "  ".join(
+        "  "
+        + "  ".join(
             f"{n} {num(b)} ({'fits' if ok else 'does NOT fit'})"
             for n, b, ok in zip(names, auth["per_joint_rad_s2"], a["fits_per_joint"], strict=True)
         ),

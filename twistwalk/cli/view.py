@@ -147,6 +147,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
         print(f"Meshcat viewer: {view.url}", flush=True)
         if not args.no_open:
             webbrowser.open(view.url, new=2)
+
         def _interrupt(signum: int, frame: object) -> None:
             raise KeyboardInterrupt
 

@@ -380,6 +380,7 @@ def _run_ipopt(problem, model, nlp, x, cost, print_level):
     lbx[-(n + 1) :] = problem.min_theta_dot_sq_rad2_s2
     opts = {
         "ipopt.print_level": print_level,
+        "ipopt.sb": "yes",  # no banner: stdout stays the command's (--json)
         "print_time": False,
         "ipopt.max_iter": problem.max_iter,
         "ipopt.tol": 1e-10,

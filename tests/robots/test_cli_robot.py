@@ -1,0 +1,72 @@
+"""``--robot NAME`` on every command: checked before any work, one line when refused."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from twistwalk.cli import COMMANDS, ExitCode, main
+from twistwalk.cli.robots import RUNNERS
+
+
+def _one_line(capsys) -> str:
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+@pytest.mark.parametrize("command", ["optimize", "simulate", "view", "campaign", "atlas"])
+def test_an_unknown_robot_is_one_line_before_any_work(command, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = {"view": ["view", "run"], "campaign": ["campaign", "push-map"]}.get(command, [command])
+    assert main([*argv, "--robot", "atlas"]) == ExitCode.FAILURE
+    line = _one_line(capsys)
+    assert line.startswith(f"twistwalk: error: {command} --robot: unknown robot 'atlas'")
+    assert "biped7, rabbit" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_every_command_takes_the_flag(capsys):
+    for command in COMMANDS:
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        assert "--robot NAME" in capsys.readouterr().out
+
+
+def test_a_command_without_a_rabbit_runner_says_so(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    served = {c for c, r in RUNNERS if r == "rabbit"}
+    missing = [c for c in ("view", "atlas") if c not in served]
+    assert missing, "every command serves rabbit: pick another command for this test"
+    argv = {"view": ["view", "run"]}.get(missing[0], [missing[0]])
+    assert main([*argv, "--robot", "rabbit"]) == ExitCode.FAILURE
+    line = _one_line(capsys)
+    assert f"{missing[0]} --robot rabbit: not available for this robot yet" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_flag_the_robot_does_not_read_is_refused(tmp_path, capsys):
+    out = tmp_path / "g.npz"
+    code = main(["optimize", "--robot", "rabbit", "--impact-mode", "released", "--out", str(out)])
+    assert code == ExitCode.FAILURE
+    line = _one_line(capsys)
+    assert "--impact-mode does not apply to this robot" in line
+    assert not out.exists()
+
+
+def test_optimize_rabbit_finds_verifies_and_writes_the_gait(tmp_path, capsys):
+    out = tmp_path / "ref.npz"
+    assert main(["optimize", "--robot", "rabbit", "--out", str(out), "--json", "--quiet"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["robot"] == "rabbit"
+    assert abs(summary["speed_m_s"] - 0.5) < 1e-3 and abs(summary["step_length_m"] - 0.4) < 1e-6
+    assert summary["friction_ratio_required"] <= 0.6
+    assert summary["periodicity_error"] < 1e-8
+    assert 0.0 < abs(summary["poincare_eigenvalue"]) < 1.0
+    with np.load(out) as data:
+        assert data["alpha_rad"].shape[0] == 4
+    assert [p.name for p in tmp_path.iterdir()] == ["ref.npz"]  # no temporary left

@@ -1,0 +1,85 @@
+"""The commands for RABBIT (``--robot rabbit``): the HZD gait, designed and verified."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+__all__ = ["optimize_rabbit"]
+
+
+def optimize_rabbit(args: argparse.Namespace) -> int:
+    """``twistwalk optimize --robot rabbit``: design the HZD gait, verify it, write ``--out``.
+
+    Prints J, the speed, the step length, the required friction ratio, the
+    independent periodicity check and the restricted Poincaré eigenvalue. Exit 1
+    (an :class:`~twistwalk.errors.InfeasibleGaitError`) when the gait is not found,
+    and when the verified orbit is not stable (|λ| >= 1) nothing is written.
+    """
+    from twistwalk.errors import InfeasibleGaitError
+    from twistwalk.hzd.design import design_gait
+    from twistwalk.hzd.gait import HzdProblem
+    from twistwalk.output_paths import check_output_file
+
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        out = out.with_name(out.name + ".npz")
+    check_output_file(out)
+    figure = out.with_name(out.stem + "_phase.png") if args.plot else None
+    if figure is not None:
+        check_output_file(figure, "--plot")
+    changes = {"speed_m_s": args.speed, "intervals": args.intervals}
+    problem = HzdProblem(**{k: v for k, v in changes.items() if v is not None})
+    if not args.quiet:
+        print(f"twistwalk optimize --robot rabbit: solving the HZD gait ({problem.intervals} "
+              "intervals) ...", file=sys.stderr)  # fmt: skip
+    gait = design_gait(problem)
+    if not abs(gait.poincare_eigenvalue) < 1.0:
+        raise InfeasibleGaitError(
+            f"optimize --robot rabbit: the verified orbit is not stable (restricted Poincare "
+            f"eigenvalue {gait.poincare_eigenvalue:.4f}); nothing written to {str(out)!r}",
+            status="unstable",
+            violated="poincare_eigenvalue",
+        )
+    _save_atomically(gait, out)
+    if figure is not None:
+        _phase_figure(gait, figure)
+    if args.json:
+        print(json.dumps(_gait_json(gait, out), indent=2))
+    else:
+        print(gait.summary())
+        print(f"|lambda| < 1: the orbit is stable.  wrote {out}")
+    return 0
+
+
+def _save_atomically(gait: object, out: Path) -> None:
+    """Write the gait beside ``out`` and rename: a failed write leaves ``out`` as it was."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".npz", dir=out.parent, prefix=f".{out.stem}.")
+    os.close(fd)
+    try:
+        gait.save(tmp)  # type: ignore[attr-defined]
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _phase_figure(gait: object, path: Path) -> None:
+    from twistwalk.hzd.plots import plot_phase_portrait
+
+    plot_phase_portrait(gait, path)  # type: ignore[arg-type]
+
+
+def _gait_json(gait: object, out: Path) -> dict[str, object]:
+    keys = (
+        "cost_n2_m_s", "speed_m_s", "step_length_m", "step_time_s", "friction_ratio_required",
+        "friction_ratio_step", "friction_ratio_impact", "normal_force_min_n", "torque_max_n_m",
+        "periodicity_error", "periodicity_error_design", "poincare_eigenvalue",
+        "poincare_eigenvalue_design",
+    )  # fmt: skip
+    return {"robot": "rabbit", "out": str(out), **{k: float(getattr(gait, k)) for k in keys}}

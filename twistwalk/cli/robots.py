@@ -1,0 +1,106 @@
+"""``--robot NAME``: the robot of every command, and the commands each robot has.
+
+Every subcommand takes ``--robot`` (default ``biped7``, :data:`DEFAULT_ROBOT`). The
+name is checked against the registry (:func:`twistwalk.robots.get_robot`) before
+any work: an unknown robot is one line naming the registered ones. For a robot
+other than the default, a command runs the runner registered in :data:`RUNNERS`
+for that pair; a pair without one, or a flag the runner does not read, is refused
+in one line (nothing silently ignored).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from twistwalk.errors import ParameterError
+from twistwalk.robots.registry import DEFAULT_ROBOT, get_robot, robot_names
+
+__all__ = ["RUNNERS", "Runner", "UnsupportedRobotError", "add_robot_flag", "command_for"]
+
+
+class UnsupportedRobotError(ParameterError):
+    """A registered robot that a command (or one of its flags) does not serve yet."""
+
+
+@dataclass(frozen=True)
+class Runner:
+    """The function that runs ``command`` for a robot, and the flags it reads.
+
+    ``target`` is ``"module:function"`` (imported when the command runs);
+    ``flags`` are the argparse destinations it reads besides ``robot``.
+    """
+
+    target: str
+    flags: tuple[str, ...]
+
+    def load(self) -> Callable[[argparse.Namespace], int]:
+        """Import and return the function."""
+        module, name = self.target.split(":")
+        return getattr(importlib.import_module(module), name)
+
+
+#: (command, robot) -> its runner, for every robot but the default.
+RUNNERS: dict[tuple[str, str], Runner] = {
+    ("optimize", "rabbit"): Runner(
+        "twistwalk.cli.rabbit:optimize_rabbit",
+        ("speed", "intervals", "out", "json", "plot", "quiet"),
+    ),
+}
+
+
+def add_robot_flag(parser: argparse.ArgumentParser) -> None:
+    """Add ``--robot NAME`` to a subcommand's parser (which it also records, for the defaults)."""
+    parser.set_defaults(_subparser=parser)
+    parser.add_argument(
+        "--robot",
+        default=DEFAULT_ROBOT,
+        metavar="NAME",
+        help=f"the robot: {', '.join(robot_names())} ({DEFAULT_ROBOT})",
+    )
+
+
+def command_for(command: str, args: argparse.Namespace) -> Callable[[argparse.Namespace], int]:
+    """Return the function that runs ``command`` for ``args.robot`` (checked first).
+
+    Raises
+    ------
+    UnknownRobotError
+        ``--robot`` names no registered robot.
+    UnsupportedRobotError
+        The command has no runner for that robot, or a flag given is not one it reads.
+    """
+    name = getattr(args, "robot", DEFAULT_ROBOT)
+    robot = get_robot(name, where=f"{command} --robot")
+    if robot.name == DEFAULT_ROBOT:
+        return args.func
+    runner = RUNNERS.get((command, robot.name))
+    if runner is None:
+        served = sorted({DEFAULT_ROBOT} | {r for c, r in RUNNERS if c == command})
+        raise UnsupportedRobotError(
+            f"{command} --robot {robot.name}: not available for this robot yet; {command} "
+            f"runs for {', '.join(served)}"
+        )
+    given = _flags_given(args, args._subparser)
+    stray = sorted(given - set(runner.flags) - {"robot"})
+    if stray:
+        flags = ", ".join("--" + f.replace("_", "-") for f in stray)
+        reads = ", ".join("--" + f.replace("_", "-") for f in runner.flags)
+        raise UnsupportedRobotError(
+            f"{command} --robot {robot.name}: {flags} does not apply to this robot; its flags "
+            f"are {reads}"
+        )
+    return runner.load()
+
+
+def _flags_given(args: argparse.Namespace, parser: argparse.ArgumentParser) -> set[str]:
+    """Destinations whose value differs from the subcommand parser's default."""
+    return {
+        dest
+        for dest, value in vars(args).items()
+        if dest not in ("func", "command")
+        and not dest.startswith("_")
+        and parser.get_default(dest) != value
+    }
