@@ -563,8 +563,9 @@ def find_footprints(
     biped = _default_biped(biped)
     corners = corner_positions(biped, motion.q9)
     out: list[Footprint] = []
-    for side in SIDES:
-        ih, it = CONTACT_FRAMES.index(f"{side}_heel"), CONTACT_FRAMES.index(f"{side}_toe")
+    for leg in biped.robot.legs:
+        side = leg.side
+        ih, it = CONTACT_FRAMES.index(leg.heel), CONTACT_FRAMES.index(leg.toe)
         flat = motion.contact_active[:, ih] & motion.contact_active[:, it]
         padded = np.concatenate([[False], flat, [False]]).astype(np.int8)
         starts = np.flatnonzero(np.diff(padded) == 1)
