@@ -1,0 +1,265 @@
+"""Twisting control of RABBIT's virtual constraints: settings, tuning and the control law.
+
+Per control period ``h`` the controller measures ``(q, v)``, evaluates the outputs
+``y = q_a - h_d(theta)`` (:mod:`twistwalk.hzd.outputs`), asks the twisting law for the
+output accelerations ``v`` (the implicit law by default, the featured one of the fully
+actuated robot; the boundary-layer law (10) and the plain law (2) are options), projects
+``v`` onto what the point foot can carry (:mod:`twistwalk.hzd.feasible`) and returns the
+pre-feedback torques ``u = L_g^-1 (v - L_f)``, held over the period.
+
+Tuning (:func:`tune_rabbit`): the gains come from the paper's rules (3)-(4)
+(:func:`twistwalk.control.tuning.tune_twisting`) for a settling time ``T^d`` shorter than
+the step, with the disturbance bound ``N`` of the hip push in the outputs' channel,
+``N = sup over the orbit of max_i |(H M^-1 J_hip^T F)_i|`` (the analogue of the paper's
+(13); the pre-feedback cancels the model exactly, so the push is the only disturbance the
+continuous-time rules see). The rules' certificate
+(:func:`twistwalk.control.certificate.certify`) is evaluated beside them.
+
+What the tuning promises: each output, a scalar double integrator ``ddy_i = v_i + w_i``
+with ``|w_i| <= N``, reaches ``y_i = dy_i = 0`` within ``T^d`` from ``|(y_i, dy_i)| <= r0``.
+It promises nothing about the phase ``theta``: once ``y = 0`` the robot moves on the zero
+dynamics, which converge to the periodic orbit only step by step, at the rate of the
+Poincaré map (:mod:`twistwalk.hzd.poincare`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twistwalk.control._checks import nonnegative, positive
+from twistwalk.control.certificate import Certificate, certify
+from twistwalk.control.projection import ProjectionStatus
+from twistwalk.control.tuning import TwistingGains, tune_twisting
+from twistwalk.control.twisting import (
+    DISCRETISATIONS,
+    boundary_layer_law,
+    implicit_twisting_law,
+    twisting_law,
+)
+from twistwalk.errors import ParameterError
+from twistwalk.hzd.feasible import PointFootLimits, project_outputs
+from twistwalk.hzd.outputs import VirtualConstraints, decoupling, push_disturbance
+from twistwalk.hzd.stance import StanceModel
+
+#: Laws of :class:`RabbitControlSettings`.
+LAWS = ("implicit", "boundary_layer", "twisting")
+
+
+@dataclass(frozen=True)
+class RabbitControlSettings:
+    """Settings of the output controller.
+
+    Attributes
+    ----------
+    mu1, mu2 : float
+        Twisting gains (the same for the four outputs), ``mu2 > mu1 > 0``.
+    period_s : float
+        Control period ``h`` (torques held over it).
+    law : str
+        One of :data:`LAWS`.
+    boundary_layer : float
+        Layer size ``eps`` of the boundary-layer law (unused by the others).
+    discretisation : str
+        Discretisation of the implicit law (see :mod:`twistwalk.control.twisting`).
+    limits : PointFootLimits or None
+        Contact and torque rows of the projection; None: no projection.
+    """
+
+    mu1: float
+    mu2: float
+    period_s: float = 1e-3
+    law: str = "implicit"
+    boundary_layer: float = 0.1
+    discretisation: str = "semi-implicit"
+    limits: PointFootLimits | None = PointFootLimits()
+
+    def __post_init__(self) -> None:
+        mu1, mu2 = positive("mu1", self.mu1), positive("mu2", self.mu2)
+        if not mu2 > mu1:
+            raise ParameterError(f"mu2={mu2} must exceed mu1={mu1} (twisting condition)")
+        positive("period_s", self.period_s)
+        positive("boundary_layer", self.boundary_layer)
+        if self.law not in LAWS:
+            raise ParameterError(f"law={self.law!r} is unknown; use one of {LAWS}")
+        if self.discretisation not in DISCRETISATIONS:
+            raise ParameterError(
+                f"discretisation={self.discretisation!r} is unknown; "
+                f"use one of {sorted(DISCRETISATIONS)}"
+            )
+        if self.limits is not None and not isinstance(self.limits, PointFootLimits):
+            raise ParameterError("limits must be a PointFootLimits or None")
+
+
+@dataclass(frozen=True)
+class ControlSample:
+    """One evaluation of the controller.
+
+    Attributes
+    ----------
+    torque_n_m : numpy.ndarray
+        Torques to hold (4).
+    v_commanded, v_applied : numpy.ndarray
+        Output accelerations asked by the law and kept by the projection (rad/s^2).
+    y_rad, dy_rad_s : numpy.ndarray
+        Outputs and their rates at the sample.
+    theta_rad, theta_dot_rad_s, phase : float
+        Phase variable, its rate, normalised phase.
+    status : ProjectionStatus
+        Outcome of the projection (UNCHANGED without one).
+    reaction_n : numpy.ndarray
+        Predicted ground reaction (F_x, F_z) at the applied ``v`` (no push).
+    """
+
+    torque_n_m: np.ndarray
+    v_commanded: np.ndarray
+    v_applied: np.ndarray
+    y_rad: np.ndarray
+    dy_rad_s: np.ndarray
+    theta_rad: float
+    theta_dot_rad_s: float
+    phase: float
+    status: ProjectionStatus
+    reaction_n: np.ndarray
+
+
+class OutputController:
+    """Twisting control of the virtual constraints with the point-foot projection.
+
+    Parameters
+    ----------
+    stance : StanceModel
+        The compiled stance model.
+    constraints : VirtualConstraints
+        The outputs.
+    settings : RabbitControlSettings
+        Gains, law, period and limits.
+    """
+
+    def __init__(
+        self, stance: StanceModel, constraints: VirtualConstraints, settings: RabbitControlSettings
+    ) -> None:
+        self.stance = stance
+        self.constraints = constraints
+        self.settings = settings
+
+    def law(self, y, dy) -> np.ndarray:
+        """Return the output accelerations ``v`` asked by the twisting law."""
+        s = self.settings
+        if s.law == "implicit":
+            return implicit_twisting_law(y, dy, s.mu1, s.mu2, s.period_s, s.discretisation)
+        if s.law == "boundary_layer":
+            return boundary_layer_law(y, dy, s.mu1, s.mu2, s.boundary_layer)
+        return twisting_law(y, dy, s.mu1, s.mu2)
+
+    def control(self, q, v) -> ControlSample:
+        """Evaluate the controller at the measured stance state ``(q, v)``."""
+        terms = self.stance.terms(q, v)
+        out = self.constraints.evaluate(q, v)
+        dec = decoupling(terms, out)
+        v_cmd = self.law(out.y_rad, out.dy_rad_s)
+        status, v_app = ProjectionStatus.UNCHANGED, v_cmd
+        if self.settings.limits is not None:
+            proj = project_outputs(dec, self.settings.limits, v_cmd)
+            status, v_app = proj.status, proj.acceleration
+        return ControlSample(
+            torque_n_m=dec.torque(v_app),
+            v_commanded=v_cmd,
+            v_applied=v_app,
+            y_rad=out.y_rad,
+            dy_rad_s=out.dy_rad_s,
+            theta_rad=out.theta_rad,
+            theta_dot_rad_s=out.theta_dot_rad_s,
+            phase=out.phase,
+            status=status,
+            reaction_n=dec.reaction_gain @ v_app + dec.reaction_offset,
+        )
+
+
+@dataclass(frozen=True)
+class RabbitTuning:
+    """The disturbance bound, the rules' gains and their certificate.
+
+    Attributes
+    ----------
+    N : float
+        ``sup max_i |w_i|`` of the push over the orbit (rad/s^2).
+    N_per_output : numpy.ndarray
+        ``sup |w_i|`` per output.
+    push_force_n : tuple of float
+        The hip force (F_x, F_z) used.
+    rules : TwistingGains
+        :func:`tune_twisting`'s result (gains, terms, binding terms).
+    certificate : Certificate or None
+        The certificate of those gains (None if not requested).
+    """
+
+    N: float
+    N_per_output: np.ndarray
+    push_force_n: tuple[float, float]
+    rules: TwistingGains
+    certificate: Certificate | None
+
+    def settings(self, **changes) -> RabbitControlSettings:
+        """Return controller settings with the rules' gains (``changes`` override fields)."""
+        return RabbitControlSettings(
+            **{"mu1": float(self.rules.mu1), "mu2": float(self.rules.mu2), **changes}
+        )
+
+
+def push_bound(
+    stance: StanceModel, constraints: VirtualConstraints, push_force_n, samples: int = 201
+) -> np.ndarray:
+    """``sup |H M^-1 J_hip^T F|`` per output over the constraint surface (theta+ .. theta-).
+
+    ``M``, ``H`` and ``J_hip`` depend on the configuration only, which on the surface is a
+    function of ``theta``; ``samples`` uniform values of ``theta`` are taken.
+    """
+    if int(samples) < 2:
+        raise ParameterError(f"samples={samples} must be >= 2")
+    sup = np.zeros(4)
+    for th in np.linspace(constraints.theta_plus_rad, constraints.theta_minus_rad, int(samples)):
+        q, _, _ = constraints.surface(th)
+        terms = stance.terms(q, np.zeros(5))
+        w = push_disturbance(terms, constraints.evaluate(q, np.zeros(5)), push_force_n)
+        sup = np.maximum(sup, np.abs(w))
+    return sup
+
+
+def tune_rabbit(
+    stance: StanceModel,
+    constraints: VirtualConstraints,
+    settling_time_s: float,
+    r0: float,
+    push_force_n=(50.0, 2.5),
+    certificate: bool = True,
+    **rules,
+) -> RabbitTuning:
+    """N of the push over the orbit, the rules' gains for ``T^d``, and their certificate.
+
+    Parameters
+    ----------
+    stance, constraints
+        The robot and the outputs.
+    settling_time_s : float
+        Prescribed settling time ``T^d`` (should be shorter than the step).
+    r0 : float
+        Radius of the outputs' initial error (y_i, dy_i) the gains must cover.
+    push_force_n : pair of float
+        Hip force (F_x, F_z), N.
+    certificate : bool
+        Evaluate :func:`certify` (a few seconds).
+    **rules
+        Passed to :func:`tune_twisting` (``beta``, ``eta``, ``mu1``, ...).
+    """
+    positive("settling_time_s", settling_time_s)
+    positive("r0", r0)
+    force = tuple(float(f) for f in push_force_n)
+    if len(force) != 2 or not np.all(np.isfinite(force)):
+        raise ParameterError(f"push_force_n={push_force_n!r} must be two finite numbers")
+    per = push_bound(stance, constraints, force)
+    N = nonnegative("N", float(np.max(per)))
+    gains = tune_twisting(N, r0, settling_time_s, **rules)
+    cert = certify(gains, N, r0, settling_time_s, samples=2000) if certificate else None
+    return RabbitTuning(N, per, force, gains, cert)

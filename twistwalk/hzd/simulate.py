@@ -1,0 +1,335 @@
+"""The reference closed-loop engine for RABBIT: the full hybrid model, fixed-step.
+
+Stance phase: the 5-DOF stance model with the stance point pinned (a pin is exact for a
+point foot that neither lifts nor slips; both are checked at every step instead of being
+modelled), integrated by classical RK4 at a fixed step ``dt``; the controller is sampled
+every control period ``h`` (a multiple of ``dt``) and its torques are held in between
+(zero-order hold). A hip push (:class:`HipPush`) enters as ``J_hip^T F``; an RK4 step that
+straddles one of its edges is split there.
+
+Touchdown: the swing foot's height crossing zero downward ahead of the stance foot, located
+in time inside the RK4 step by Brent's method on the sub-step length (to 1e-13 s). Then
+the impact map (:func:`twistwalk.hzd.impact.impact_pinocchio`), the relabelling, and the
+next step with the controller's clock restarted at the impact.
+
+Falls (the run stops and says which): the stance foot's normal force below zero (lift-off),
+the friction ratio above the simulator's ``mu`` (slipping), the hip below a height, the
+torso pitched beyond a bound, the swing foot striking the ground behind or at the stance
+foot, a step that does not end within a time, and an impact that would pull the ground
+(normal impulse <= 0), slip (impulse outside the cone) or push the old stance foot into
+the ground (its post-impact vertical speed < 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from twistwalk.control._checks import nonnegative, positive
+from twistwalk.errors import ParameterError, ShapeError
+from twistwalk.hzd.control import OutputController
+from twistwalk.hzd.impact import PointImpact, impact_pinocchio
+from twistwalk.hzd.model import RabbitModel
+from twistwalk.hzd.stance import StanceModel
+
+
+@dataclass(frozen=True)
+class HipPush:
+    """A constant force on the hip (the torso's joint to the femurs) over a time window.
+
+    The paper's push on the 33.4 kg seven-link robot is (50 N, 2.5 N) from 1.08 s for
+    0.07 s; RABBIT weighs 32.0 kg (the same torso and legs without the feet), so the same
+    force gives nearly the same acceleration and is used unscaled.
+    """
+
+    force_n: tuple[float, float] = (50.0, 2.5)
+    start_s: float = 1.08
+    duration_s: float = 0.07
+
+    def __post_init__(self) -> None:
+        if len(self.force_n) != 2 or not np.all(np.isfinite(self.force_n)):
+            raise ParameterError(f"force_n={self.force_n!r} must be two finite numbers")
+        nonnegative("start_s", self.start_s)
+        positive("duration_s", self.duration_s)
+
+    @property
+    def end_s(self) -> float:
+        """End of the window."""
+        return self.start_s + self.duration_s
+
+    def force(self, t_s: float) -> np.ndarray:
+        """Return the force at time ``t_s`` (window ``[start, end)``)."""
+        on = self.start_s <= t_s < self.end_s
+        return np.asarray(self.force_n, dtype=float) if on else np.zeros(2)
+
+
+@dataclass(frozen=True)
+class EngineSettings:
+    """Settings of the hybrid engine.
+
+    Attributes
+    ----------
+    dt_s : float
+        RK4 step; the control period must be a whole multiple of it.
+    friction_mu : float
+        Friction coefficient of the ground (the gait is designed for 0.6).
+    hip_height_min_m : float
+        Fall when the hip is lower.
+    pitch_max_rad : float
+        Fall when ``|torso pitch|`` is larger.
+    step_time_max_s : float
+        Fall when a step lasts longer.
+    touchdown_min_x_m : float
+        A swing-foot crossing closer to (or behind) the stance foot is a scuff, a fall.
+    """
+
+    dt_s: float = 2.5e-4
+    friction_mu: float = 0.7
+    hip_height_min_m: float = 0.5
+    pitch_max_rad: float = 1.0
+    step_time_max_s: float = 2.0
+    touchdown_min_x_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("dt_s", "friction_mu", "hip_height_min_m", "pitch_max_rad"):
+            positive(name, getattr(self, name))
+        positive("step_time_max_s", self.step_time_max_s)
+        nonnegative("touchdown_min_x_m", self.touchdown_min_x_m)
+
+
+@dataclass(frozen=True)
+class StepLog:
+    """One simulated step.
+
+    Attributes
+    ----------
+    start_s : float
+        World time of the step's start (the previous impact).
+    stance_x_m : float
+        World x of the stance foot.
+    t_s : numpy.ndarray
+        World times of the control samples (n).
+    x : numpy.ndarray
+        Stance state at the samples (n, 10).
+    y_rad, dy_rad_s, torque_n_m : numpy.ndarray
+        Outputs, their rates and the held torques at the samples (n, 4).
+    reaction_n : numpy.ndarray
+        Actual ground reaction (with push) at the samples (n, 2).
+    projection_status : numpy.ndarray
+        :class:`twistwalk.control.projection.ProjectionStatus` per sample (n).
+    end_s : float
+        Time of the touchdown (or of the fall).
+    impact : PointImpact or None
+        The impact ending the step (None when it ended in a fall).
+    """
+
+    start_s: float
+    stance_x_m: float
+    t_s: np.ndarray
+    x: np.ndarray
+    y_rad: np.ndarray
+    dy_rad_s: np.ndarray
+    torque_n_m: np.ndarray
+    reaction_n: np.ndarray
+    projection_status: np.ndarray
+    end_s: float
+    impact: PointImpact | None
+
+    @property
+    def duration_s(self) -> float:
+        """Step duration."""
+        return self.end_s - self.start_s
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    """A closed-loop run.
+
+    Attributes
+    ----------
+    steps : tuple of StepLog
+        The steps, the last one possibly ended by the fall.
+    fell : bool
+        Whether the run ended in a fall.
+    fall_reason : str
+        One line ("" without a fall).
+    final_state : numpy.ndarray
+        Post-impact state after the last completed step (or the state at the fall).
+    """
+
+    steps: tuple[StepLog, ...]
+    fell: bool
+    fall_reason: str
+    final_state: np.ndarray
+
+    @property
+    def completed_steps(self) -> int:
+        """Steps that ended in an impact."""
+        return sum(1 for s in self.steps if s.impact is not None)
+
+
+class _Fall(Exception):
+    """Raised inside a step when the robot falls (message: the reason)."""
+
+
+class HybridEngine:
+    """Closed-loop hybrid simulation of RABBIT under an :class:`OutputController`.
+
+    Parameters
+    ----------
+    model : RabbitModel
+        The robot (its Pinocchio model gives the impact map).
+    stance : StanceModel
+        The compiled stance model.
+    controller : OutputController
+        The controller; its period must be a whole multiple of ``settings.dt_s``.
+    settings : EngineSettings
+        Step size and fall thresholds.
+    """
+
+    def __init__(
+        self,
+        model: RabbitModel,
+        stance: StanceModel,
+        controller: OutputController,
+        settings: EngineSettings | None = None,
+    ) -> None:
+        self.model, self.stance, self.controller = model, stance, controller
+        self.settings = EngineSettings() if settings is None else settings
+        ratio = controller.settings.period_s / self.settings.dt_s
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ParameterError(
+                f"control period {controller.settings.period_s} s must be a whole multiple "
+                f"of dt_s={self.settings.dt_s} s"
+            )
+        self.substeps = int(round(ratio))
+
+    # ------------------------------------------------------------------ integration
+    def _rk4(self, x, u, f, dt):
+        fw = self.stance.forward
+        k1 = fw(x, u, f)[:10]
+        k2 = fw(x + 0.5 * dt * k1, u, f)[:10]
+        k3 = fw(x + 0.5 * dt * k2, u, f)[:10]
+        k4 = fw(x + dt * k3, u, f)[:10]
+        return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def _advance(self, x, u, t, dt, push):
+        """RK4 from ``t`` over ``dt``, split at the push's edges."""
+        if push is None:
+            return self._rk4(x, u, np.zeros(2), dt)
+        cuts = [e for e in (push.start_s, push.end_s) if t < e < t + dt]
+        s = t
+        for e in [*cuts, t + dt]:
+            x = self._rk4(x, u, push.force(0.5 * (s + e)), e - s)
+            s = e
+        return x
+
+    def _check(self, x, u, t, push, t0) -> np.ndarray:
+        """Evaluate the state after a step; raise :class:`_Fall` on a fall; return forward."""
+        f = np.zeros(2) if push is None else push.force(t)
+        out = self.stance.forward(x, u, f)
+        fx, fz = out[10], out[11]
+        st = self.settings
+        hip_z = out[17]
+        if fz < 0.0:
+            raise _Fall(f"stance foot lifts off at t={t:.4f} s (F_z={fz:.2f} N)")
+        if abs(fx) > st.friction_mu * fz:
+            raise _Fall(f"stance foot slips at t={t:.4f} s (|F_x/F_z|={abs(fx / fz):.3f})")
+        if hip_z < st.hip_height_min_m:
+            raise _Fall(f"hip at {hip_z:.3f} m < {st.hip_height_min_m} m at t={t:.4f} s")
+        if abs(x[0]) > st.pitch_max_rad:
+            raise _Fall(f"torso pitch {x[0]:.3f} rad beyond {st.pitch_max_rad} at t={t:.4f} s")
+        if t - t0 > st.step_time_max_s:
+            raise _Fall(f"step did not end within {st.step_time_max_s} s (t={t:.4f} s)")
+        return out
+
+    def _touchdown(self, x, u, t, dt, push) -> tuple[float, np.ndarray]:
+        """Locate the swing foot's crossing of z = 0 inside ``(t, t + dt]``."""
+
+        def height(tau):
+            xx = x if tau <= 0 else self._advance(x, u, t, tau, push)
+            return self.stance.forward(xx, u, np.zeros(2))[13]
+
+        tau = brentq(height, 0.0, dt, xtol=1e-13, rtol=1e-15)
+        return t + tau, self._advance(x, u, t, tau, push)
+
+    # ------------------------------------------------------------------ one step
+    def step(self, x0, t0: float, stance_x_m: float, push: HipPush | None = None):
+        """Simulate one step from the post-impact state ``x0`` at world time ``t0``.
+
+        Returns
+        -------
+        (StepLog, numpy.ndarray or None, str)
+            The log, the next post-impact state (None on a fall) and the fall reason.
+        """
+        x = np.asarray(x0, dtype=float).copy()
+        if x.shape != (10,) or not np.all(np.isfinite(x)):
+            raise ShapeError(f"x0 must be 10 finite numbers, got shape {x.shape}")
+        rec = {k: [] for k in ("t", "x", "y", "dy", "u", "F", "st")}
+        t, dt, reason, impact, x_next = float(t0), self.settings.dt_s, "", None, None
+        try:
+            while True:
+                c = self.controller.control(x[:5], x[5:])
+                u = c.torque_n_m
+                out = self._check(x, u, t, push, t0)
+                for key, val in (("t", t), ("x", x), ("y", c.y_rad), ("dy", c.dy_rad_s)):
+                    rec[key].append(val)
+                rec["u"].append(u), rec["F"].append(out[10:12]), rec["st"].append(int(c.status))
+                for _ in range(self.substeps):
+                    x_new = self._advance(x, u, t, dt, push)
+                    z_old, nxt = out[13], self.stance.forward(x_new, u, np.zeros(2))
+                    if nxt[13] < 0.0 <= z_old and nxt[15] < 0.0:
+                        if nxt[12] < self.settings.touchdown_min_x_m:
+                            raise _Fall(f"swing foot strikes the ground at x={nxt[12]:.3f} m")
+                        t, x = self._touchdown(x, u, t, dt, push)
+                        impact, x_next = self._impact(x)
+                        raise StopIteration
+                    x, t = x_new, t + dt
+                    out = self._check(x, u, t, push, t0)
+        except StopIteration:
+            pass
+        except _Fall as fall:
+            reason = str(fall)
+        log = StepLog(
+            start_s=float(t0),
+            stance_x_m=float(stance_x_m),
+            t_s=np.array(rec["t"]),
+            x=np.array(rec["x"]).reshape(-1, 10),
+            y_rad=np.array(rec["y"]).reshape(-1, 4),
+            dy_rad_s=np.array(rec["dy"]).reshape(-1, 4),
+            torque_n_m=np.array(rec["u"]).reshape(-1, 4),
+            reaction_n=np.array(rec["F"]).reshape(-1, 2),
+            projection_status=np.array(rec["st"], dtype=np.int8),
+            end_s=float(t),
+            impact=impact,
+        )
+        return log, x_next, reason
+
+    def _impact(self, x) -> tuple[PointImpact, np.ndarray]:
+        imp = impact_pinocchio(self.model, x[:5], x[5:])
+        mu = self.settings.friction_mu
+        if imp.impulse_n_s[1] <= 0.0:
+            raise _Fall(f"impact impulse pulls the ground (F_z={imp.impulse_n_s[1]:.3f} N s)")
+        if imp.friction_ratio > mu:
+            raise _Fall(f"impact impulse outside the friction cone ({imp.friction_ratio:.3f})")
+        if imp.old_stance_foot_velocity_m_s[1] < 0.0:
+            raise _Fall("old stance foot pushed into the ground by the impact")
+        return imp, np.concatenate([imp.q_plus, imp.v_plus])
+
+    # ------------------------------------------------------------------ a walk
+    def run(self, x0, steps: int, push: HipPush | None = None, t0: float = 0.0) -> WalkResult:
+        """Walk ``steps`` steps from the post-impact state ``x0`` (stops at a fall)."""
+        if int(steps) != steps or steps < 1:
+            raise ParameterError(f"steps={steps} must be a positive integer")
+        logs, x, t, foot, reason = [], np.asarray(x0, dtype=float), float(t0), 0.0, ""
+        for _ in range(int(steps)):
+            log, x_next, reason = self.step(x, t, foot, push)
+            logs.append(log)
+            if x_next is None:
+                break
+            foot += float(log.impact.new_stance_point_m[0])
+            x, t = x_next, log.end_s
+        final = x if x_next is not None else (logs[-1].x[-1] if len(logs[-1].x) else x)
+        return WalkResult(tuple(logs), bool(reason), reason, np.asarray(final))

@@ -1,0 +1,198 @@
+"""Everything the controller and the simulator need of RABBIT's stance model, in one call.
+
+One compiled CasADi function of ``(q_s, v_s)`` (built from
+:attr:`twistwalk.hzd.model.RabbitModel.stance`) returns the mass matrix ``M``, the vector
+``h = C v + G``, the hip and centre-of-mass Jacobians with their velocity products
+``dJ/dt v``, and the swing foot's position and velocity. The stance dynamics with a force
+``F_push`` (world x, z) at the hip read::
+
+    M a + h = B u + J_hip^T F_push
+
+and the ground reaction on the stance foot follows from Newton's law for the whole robot,
+``F_ground = m (J_com a + dJ_com v) + m g e_z - F_push``; ``tests/hzd/test_control.py`` checks
+both against Pinocchio's floating dynamics.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from twistwalk.errors import ShapeError
+from twistwalk.hzd.model import GRAVITY_M_S2, INPUT_MATRIX, RabbitModel
+
+
+@dataclass(frozen=True)
+class StanceTerms:
+    """The stance model's terms at one state (stance foot at the origin).
+
+    Attributes
+    ----------
+    M : numpy.ndarray
+        5 x 5 mass matrix.
+    h : numpy.ndarray
+        ``C(q, v) v + G(q)`` (5).
+    J_hip, J_com : numpy.ndarray
+        2 x 5 Jacobians of the hip and of the centre of mass (x, z).
+    dJv_hip, dJv_com : numpy.ndarray
+        ``dJ/dt v`` of each (2).
+    p_swing_m, v_swing_m_s : numpy.ndarray
+        Swing-foot position and velocity (x, z) relative to the stance foot.
+    p_hip_m : numpy.ndarray
+        Hip position (x, z) relative to the stance foot.
+    mass_kg : float
+        Total mass.
+    """
+
+    M: np.ndarray
+    h: np.ndarray
+    J_hip: np.ndarray
+    dJv_hip: np.ndarray
+    J_com: np.ndarray
+    dJv_com: np.ndarray
+    p_swing_m: np.ndarray
+    v_swing_m_s: np.ndarray
+    p_hip_m: np.ndarray
+    mass_kg: float
+
+    def acceleration(self, torque_n_m, push_n=None) -> np.ndarray:
+        """Return ``a = M^-1 (B u - h + J_hip^T F_push)``."""
+        rhs = INPUT_MATRIX @ np.asarray(torque_n_m, dtype=float) - self.h
+        if push_n is not None:
+            rhs = rhs + self.J_hip.T @ np.asarray(push_n, dtype=float)
+        return np.linalg.solve(self.M, rhs)
+
+    def reaction(self, a, push_n=None) -> np.ndarray:
+        """Return the ground reaction (F_x, F_z) on the stance foot at the acceleration ``a``."""
+        f = self.mass_kg * (self.J_com @ a + self.dJv_com + np.array([0.0, GRAVITY_M_S2]))
+        if push_n is not None:
+            f = f - np.asarray(push_n, dtype=float)
+        return f
+
+
+class _Buffered:
+    """A CasADi function of vector inputs and one vector output, called through its buffer.
+
+    ``Function.buffer()`` skips CasADi's argument conversion: with a JIT-compiled function
+    a call costs about a microsecond instead of tens.
+    """
+
+    def __init__(self, fn: ca.Function, jit: bool) -> None:
+        self.jit = False
+        if jit and shutil.which("gcc") is not None:
+            opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+            try:
+                fn = ca.Function(fn.name(), fn.sx_in(), fn.call(fn.sx_in()), opts)
+                self.jit = True
+            except RuntimeError:  # no working C compiler: keep the virtual machine
+                pass
+        self.fn = fn
+        self.args = [np.zeros(fn.numel_in(i)) for i in range(fn.n_in())]
+        self.out = np.zeros(fn.numel_out(0))
+        self._buf, self._eval = fn.buffer()
+        for i, a in enumerate(self.args):
+            self._buf.set_arg(i, memoryview(a))
+        self._buf.set_res(0, memoryview(self.out))
+
+    def __call__(self, *args) -> np.ndarray:
+        for dst, src in zip(self.args, args, strict=True):
+            dst[:] = src
+        self._eval()
+        return self.out.copy()
+
+
+class StanceModel:
+    """Compiled stance terms of RABBIT.
+
+    Parameters
+    ----------
+    model : RabbitModel
+        The robot.
+    jit : bool
+        JIT-compile the functions with the system's C compiler (``gcc``) when there is one
+        (about 1 s once per process; calls then cost about a microsecond).
+    """
+
+    def __init__(self, model: RabbitModel, jit: bool = True) -> None:
+        self.model = model
+        self.mass_kg = model.mass_kg
+        self._jit = bool(jit)
+
+    @cached_property
+    def function(self) -> ca.Function:
+        """``(q, v) -> (M, h, J_hip, dJv_hip, J_com, dJv_com, p_swing, v_swing, p_hip)``."""
+        q, v = ca.SX.sym("q", 5), ca.SX.sym("v", 5)
+        M, Cv, G, p_sw, J_sw, com, J_com, p_hip = self.model.stance(q, v)
+        J_hip = ca.jacobian(p_hip, q)
+        out = [
+            M,
+            Cv + G,
+            J_hip,
+            ca.jacobian(J_hip @ v, q) @ v,
+            J_com,
+            ca.jacobian(J_com @ v, q) @ v,
+            p_sw,
+            J_sw @ v,
+            p_hip,
+        ]
+        return ca.Function("rabbit_stance_terms", [q, v], out)
+
+    @cached_property
+    def _terms(self) -> _Buffered:
+        q, v = ca.SX.sym("q", 5), ca.SX.sym("v", 5)
+        flat = ca.vertcat(*[ca.vec(ca.densify(o)) for o in self.function(q, v)])
+        return _Buffered(ca.Function("rabbit_terms_flat", [q, v], [flat]), self._jit)
+
+    @cached_property
+    def _forward(self) -> _Buffered:
+        x, u, f = ca.SX.sym("x", 10), ca.SX.sym("u", 4), ca.SX.sym("f", 2)
+        q, v = x[:5], x[5:]
+        M, h, J_hip, _, J_com, dJv_com, p_sw, v_sw, p_hip = self.function(q, v)
+        a = ca.solve(M, ca.DM(INPUT_MATRIX) @ u - h + J_hip.T @ f)
+        reaction = self.mass_kg * (J_com @ a + dJv_com + ca.DM([0.0, GRAVITY_M_S2])) - f
+        flat = ca.densify(ca.vertcat(v, a, reaction, p_sw, v_sw, p_hip))
+        return _Buffered(ca.Function("rabbit_forward", [x, u, f], [flat]), self._jit)
+
+    def forward(self, x, torque_n_m, push_n) -> np.ndarray:
+        """``(dx/dt (10), F_ground (2), p_swing (2), v_swing (2), p_hip (2))`` at ``x = (q, v)``.
+
+        No checks (the simulator's inner loop); ``push_n`` is the hip force (x, z).
+        """
+        return self._forward(x, torque_n_m, push_n)
+
+    def terms(self, q, v) -> StanceTerms:
+        """Evaluate the terms at ``(q, v)``.
+
+        Raises
+        ------
+        ShapeError
+            If ``q`` or ``v`` is not 5 finite numbers.
+        """
+        q = np.asarray(q, dtype=float).reshape(-1)
+        v = np.asarray(v, dtype=float).reshape(-1)
+        if q.shape != (5,) or v.shape != (5,) or not np.all(np.isfinite(np.r_[q, v])):
+            raise ShapeError(f"stance state must be 5 + 5 finite numbers, got {q.shape}, {v.shape}")
+        r = self._terms(q, v)
+        # column-major blocks, in the order of ``function``'s outputs
+        M = r[:25].reshape(5, 5, order="F")
+        k = 25
+        blocks = {}
+        for name, n in (
+            ("h", 5),
+            ("J_hip", 10),
+            ("dJv_hip", 2),
+            ("J_com", 10),
+            ("dJv_com", 2),
+            ("p_swing_m", 2),
+            ("v_swing_m_s", 2),
+            ("p_hip_m", 2),
+        ):
+            blocks[name] = r[k : k + n]
+            k += n
+        for name in ("J_hip", "J_com"):
+            blocks[name] = blocks[name].reshape(2, 5, order="F")
+        return StanceTerms(M=M, mass_kg=self.mass_kg, **blocks)
