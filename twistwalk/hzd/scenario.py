@@ -1,0 +1,389 @@
+"""RABBIT's walking scenario: the gait, the tuning, the pushed walk and its measurements.
+
+``run_rabbit(steps=20, push=True, engine="hybrid", out=None)`` designs (or loads) the HZD
+gait, tunes the twisting gains for ``T^d`` (:func:`twistwalk.hzd.control.tune_rabbit`),
+walks ``steps`` steps from the orbit with an initial output error and the paper's hip push,
+measures the settling of every output after every impact, computes the closed-loop
+Poincaré map's eigenvalues, and with ``out`` writes ``summary.json`` and the figures into a
+new directory (an existing one is refused).
+
+For the command line (``twistwalk simulate --robot rabbit``)::
+
+    from twistwalk.hzd.scenario import run_rabbit
+    run = run_rabbit(steps=args.steps, push=not args.no_push, engine=args.engine,
+                     out=args.out, gait=args.reference)   # gait: an HzdGait .npz or None
+    print(run.report())
+    return 0 if run.ok else 1
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from twistwalk.control._checks import nonnegative, positive
+from twistwalk.control.certificate import certified_gains
+from twistwalk.errors import ParameterError
+from twistwalk.hzd.control import OutputController, RabbitTuning, tune_rabbit
+from twistwalk.hzd.design import HzdGait, design_gait
+from twistwalk.hzd.feasible import PointFootLimits
+from twistwalk.hzd.metrics import StepSettling, walk_settling
+from twistwalk.hzd.model import THETA_ROW, RabbitModel
+from twistwalk.hzd.outputs import VirtualConstraints
+from twistwalk.hzd.poincare import PoincareResult, poincare_jacobian, section_state
+from twistwalk.hzd.simulate import EngineSettings, HipPush, HybridEngine, WalkResult
+from twistwalk.hzd.stance import StanceModel
+from twistwalk.output_paths import OutputDirError
+
+#: Engines of :func:`run_rabbit`.
+ENGINES = ("hybrid", "mujoco")
+
+#: What the tuning promises and what it does not (written into the summary and the report).
+PROMISE = (
+    "The tuning rules (3)-(4) and the certificate concern each output y_i = q_a,i - h_d,i(theta) "
+    "alone: after the pre-feedback it is a double integrator ddy_i = v_i + w_i with |w_i| <= N, "
+    "and from |(y_i, dy_i)| <= r0 it reaches y_i = dy_i = 0 within T^d (in finite time) as long "
+    "as the law's output is not cut by the point-foot projection. Nothing is promised about the "
+    "phase theta and its rate: once y = 0 the robot moves on its zero dynamics, which the motors "
+    "do not act on; they return to the periodic orbit only asymptotically, step after step, at "
+    "the rate of the Poincare map's eigenvalue (the restricted map's slope), whatever the gains."
+)
+
+
+@dataclass(frozen=True)
+class RabbitScenario:
+    """The scenario's settings (they check themselves).
+
+    Attributes
+    ----------
+    steps : int
+        Steps to walk.
+    push : bool
+        Apply the hip push (the force is used for ``N`` either way).
+    push_force_n : tuple of float
+        Hip force (F_x, F_z): the paper's, unscaled (RABBIT: 32.0 kg, biped7: 33.4 kg).
+    push_start_s, push_duration_s : float
+        The paper's window.
+    settling_time_s : float
+        ``T^d``, shorter than the step (0.8 s).
+    r0 : float
+        Initial-error radius of the tuning.
+    gains : str
+        ``"rules"`` (the rules' gains) or ``"certified"`` (the certificate's search:
+        the least ``mu2`` whose rigorous bound meets ``T^d``).
+    law : str
+        ``"implicit"`` (featured), ``"boundary_layer"`` or ``"twisting"``.
+    period_s, dt_s : float
+        Control period and RK4 step.
+    initial_error_rad : float
+        Offset added to the four joint angles of the orbit's post-impact state (the pitch
+        re-solved so that both feet touch the ground).
+    projection : bool
+        Use the point-foot projection.
+    tol_y_rad, tol_dy_rad_s : float
+        Settling tolerances.
+    poincare_steps : tuple of float
+        Finite-difference steps of the Poincaré Jacobian (one Jacobian each; empty: none).
+    """
+
+    steps: int = 20
+    push: bool = True
+    push_force_n: tuple[float, float] = (50.0, 2.5)
+    push_start_s: float = 1.08
+    push_duration_s: float = 0.07
+    settling_time_s: float = 0.4
+    r0: float = 0.05
+    gains: str = "rules"
+    law: str = "implicit"
+    period_s: float = 1e-3
+    dt_s: float = 2.5e-4
+    initial_error_rad: float = 0.01
+    projection: bool = True
+    tol_y_rad: float = 1e-3
+    tol_dy_rad_s: float = 1e-2
+    poincare_steps: tuple[float, ...] = field(default=(1e-3, 3e-3))
+
+    def __post_init__(self) -> None:
+        if int(self.steps) != self.steps or self.steps < 1:
+            raise ParameterError(f"steps={self.steps} must be a positive integer")
+        for name in ("settling_time_s", "r0", "period_s", "dt_s", "tol_y_rad", "tol_dy_rad_s"):
+            positive(name, getattr(self, name))
+        nonnegative("initial_error_rad", self.initial_error_rad)
+        if self.gains not in ("rules", "certified"):
+            raise ParameterError(f"gains={self.gains!r}: use 'rules' or 'certified'")
+        for s in self.poincare_steps:
+            positive("poincare_steps", s)
+        HipPush(tuple(self.push_force_n), self.push_start_s, self.push_duration_s)
+
+
+@dataclass(frozen=True)
+class RabbitRun:
+    """Everything :func:`run_rabbit` measured.
+
+    Attributes
+    ----------
+    scenario : RabbitScenario
+        The settings.
+    gait : HzdGait
+        The gait.
+    tuning : RabbitTuning
+        N, the rules and their certificate.
+    mu1, mu2 : float
+        The gains used.
+    walk : WalkResult
+        The run.
+    settling : tuple of StepSettling
+        Per step.
+    poincare : tuple of PoincareResult
+        One per finite-difference step.
+    summary : dict
+        JSON-ready summary.
+    files : tuple of Path
+        Written files (empty without ``out``).
+    """
+
+    scenario: RabbitScenario
+    gait: HzdGait
+    tuning: RabbitTuning
+    mu1: float
+    mu2: float
+    walk: WalkResult
+    settling: tuple[StepSettling, ...]
+    poincare: tuple[PoincareResult, ...]
+    summary: dict
+    files: tuple[Path, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """Walked every step, settled after every impact, Poincaré eigenvalues inside."""
+        return bool(self.summary["verdict"]["ok"])
+
+    def report(self) -> str:
+        """Return a few lines for the terminal."""
+        s, v = self.summary, self.summary["verdict"]
+        lines = [
+            f"RABBIT, {s['engine']} engine: {s['walk']['completed_steps']}/{self.scenario.steps} "
+            f"steps, {'FELL: ' + s['walk']['fall_reason'] if s['walk']['fell'] else 'no fall'}",
+            f"gains mu1={self.mu1:.4g} mu2={self.mu2:.4g} ({self.scenario.gains}), "
+            f"N={self.tuning.N:.4g} rad/s^2, T^d={self.scenario.settling_time_s} s",
+            f"settled within T^d after every impact: {v['settled_every_step']} "
+            f"(worst {s['settling']['worst_s']} s)",
+        ]
+        for p in self.poincare:
+            lines.append(p.summary())
+        lines.append(PROMISE)
+        return "\n".join(lines)
+
+
+def _check_out(out) -> Path | None:
+    if out is None:
+        return None
+    out = Path(out)
+    if out.exists():
+        raise OutputDirError(f"--out {str(out)!r} exists; give a new directory (runs are kept)")
+    base = out.parent
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
+        raise OutputDirError(f"--out {str(out)!r} cannot be created under {str(base)!r}")
+    return out
+
+
+def _gait(gait, model) -> HzdGait:
+    if gait is None:
+        return design_gait(model=model)
+    if isinstance(gait, HzdGait):
+        return gait
+    return HzdGait.load(gait)
+
+
+def orbit_post_impact_state(gait: HzdGait) -> np.ndarray:
+    """Return the designed orbit's post-impact stance state (on the surface at theta+)."""
+    vc = VirtualConstraints.of(gait)
+    q, dq, _ = vc.surface(gait.theta_plus_rad)
+    return np.concatenate([q, dq * np.sqrt(gait.w_plus_rad2_s2)])
+
+
+def build_closed_loop(gait: HzdGait, scenario: RabbitScenario, model: RabbitModel | None = None):
+    """Tune the gains and build the engine: returns ``(engine, tuning, mu1, mu2)``."""
+    model = RabbitModel() if model is None else model
+    stance = StanceModel(model)
+    vc = VirtualConstraints.of(gait)
+    td, r0 = scenario.settling_time_s, scenario.r0
+    tuning = tune_rabbit(stance, vc, td, r0, scenario.push_force_n)
+    if scenario.gains == "certified":
+        cg = certified_gains(tuning.N, r0, td)
+        mu1, mu2 = float(cg.mu1), float(cg.mu2)
+    else:
+        mu1, mu2 = float(tuning.rules.mu1), float(tuning.rules.mu2)
+    settings = tuning.settings(
+        mu1=mu1,
+        mu2=mu2,
+        period_s=scenario.period_s,
+        law=scenario.law,
+        limits=PointFootLimits() if scenario.projection else None,
+    )
+    ctl = OutputController(stance, vc, settings)
+    engine = HybridEngine(model, stance, ctl, EngineSettings(dt_s=scenario.dt_s))
+    return engine, tuning, mu1, mu2
+
+
+def run_rabbit(
+    steps: int = 20,
+    push: bool = True,
+    engine: str = "hybrid",
+    out: str | Path | None = None,
+    gait: HzdGait | str | Path | None = None,
+    scenario: RabbitScenario | None = None,
+) -> RabbitRun:
+    """Walk RABBIT under the twisting control of its virtual constraints and measure it.
+
+    Parameters
+    ----------
+    steps : int
+        Steps to walk (overrides ``scenario.steps``).
+    push : bool
+        Apply the hip push (overrides ``scenario.push``).
+    engine : str
+        ``"hybrid"`` (:mod:`twistwalk.hzd.simulate`, the reference) or ``"mujoco"``.
+    out : path-like, optional
+        New directory for ``summary.json`` and the figures (an existing one is refused,
+        before any work).
+    gait : HzdGait or path-like, optional
+        The gait (an ``.npz`` of :meth:`HzdGait.save`); None designs the default one
+        (about 30 s).
+    scenario : RabbitScenario, optional
+        The other settings.
+
+    Returns
+    -------
+    RabbitRun
+        The measurements; ``run.ok`` is the verdict.
+
+    Raises
+    ------
+    OutputDirError
+        If ``out`` exists or cannot be created.
+    ParameterError
+        On an unknown engine or bad settings.
+    """
+    if engine not in ENGINES:
+        raise ParameterError(f"engine={engine!r} is unknown; use one of {ENGINES}")
+    out_dir = _check_out(out)
+    base = RabbitScenario() if scenario is None else scenario
+    sc = RabbitScenario(**{**asdict(base), "steps": int(steps), "push": bool(push)})
+    model = RabbitModel()
+    gait = _gait(gait, model)
+    eng, tuning, mu1, mu2 = build_closed_loop(gait, sc, model)
+    x_orbit = orbit_post_impact_state(gait)
+    z = np.concatenate([x_orbit[1:5] + sc.initial_error_rad, x_orbit[5:]])
+    x0 = section_state(eng, z, float(x_orbit[0]))
+    hip_push = HipPush(tuple(sc.push_force_n), sc.push_start_s, sc.push_duration_s)
+    if engine == "mujoco":
+        from twistwalk.hzd.mujoco_engine import run_mujoco  # lazy: optional dependency
+
+        walk = run_mujoco(eng, x0, sc.steps, hip_push if sc.push else None)
+    else:
+        walk = eng.run(x0, sc.steps, hip_push if sc.push else None)
+    settling = walk_settling(walk, sc.settling_time_s, sc.tol_y_rad, sc.tol_dy_rad_s)
+    poinc = tuple(poincare_jacobian(eng, x_orbit, step=s) for s in sc.poincare_steps)
+    summary = _summary(engine, sc, gait, tuning, mu1, mu2, walk, settling, poinc)
+    run = RabbitRun(sc, gait, tuning, mu1, mu2, walk, settling, poinc, summary)
+    if out_dir is not None:
+        files = _write(out_dir, run)
+        run = RabbitRun(sc, gait, tuning, mu1, mu2, walk, settling, poinc, summary, files)
+    return run
+
+
+def _walk_numbers(walk: WalkResult) -> dict:
+    logs = [s for s in walk.steps if len(s.t_s)]
+    F = np.vstack([s.reaction_n for s in logs])
+    status = np.concatenate([s.projection_status for s in logs])
+    return {
+        "completed_steps": walk.completed_steps,
+        "fell": walk.fell,
+        "fall_reason": walk.fall_reason,
+        "duration_s": float(walk.steps[-1].end_s),
+        "distance_m": float(sum(s.impact.new_stance_point_m[0] for s in walk.steps if s.impact)),
+        "step_durations_s": [float(s.duration_s) for s in walk.steps],
+        "post_impact_theta_dot_rad_s": [float(THETA_ROW @ s.x[0, 5:]) for s in logs],
+        "normal_force_min_n": float(F[:, 1].min()),
+        "friction_ratio_max": float(np.max(np.abs(F[:, 0] / F[:, 1]))),
+        "torque_max_n_m": float(max(np.abs(s.torque_n_m).max() for s in logs)),
+        "projection_active_fraction": float(np.mean(status != 0)),
+        "projection_infeasible_samples": int(np.sum(status == 2)),
+    }
+
+
+def _summary(engine, sc, gait, tuning, mu1, mu2, walk, settling, poinc) -> dict:
+    times = [t for s in settling for t in s.settling_time_s]
+    worst = None if any(np.isnan(times)) else float(np.max(times))
+    settled = all(s.within_target for s in settling) and len(settling) == sc.steps
+    walked = (not walk.fell) and walk.completed_steps == sc.steps
+    stable = bool(poinc) and all(p.stable for p in poinc)
+    cert = tuning.certificate
+    return {
+        "robot": "rabbit",
+        "engine": engine,
+        "scenario": asdict(sc),
+        "gait": {
+            "speed_m_s": gait.speed_m_s,
+            "step_length_m": gait.step_length_m,
+            "step_time_s": gait.step_time_s,
+            "restricted_poincare_eigenvalue": gait.poincare_eigenvalue,
+            "friction_ratio_required": gait.friction_ratio_required,
+        },
+        "tuning": {
+            "N_rad_s2": tuning.N,
+            "N_per_output_rad_s2": [float(v) for v in tuning.N_per_output],
+            "N_source": "sup over the orbit of max_i |(H M^-1 J_hip^T F_push)_i|",
+            "rules_mu1": float(tuning.rules.mu1),
+            "rules_mu2": float(tuning.rules.mu2),
+            "rules_binding": list(tuning.rules.binding),
+            "mu1": mu1,
+            "mu2": mu2,
+            "gains": sc.gains,
+            "certificate_bound_s": None if cert is None else float(cert.bound.bound_s),
+            "certificate_verdict": None if cert is None else cert.verdict,
+        },
+        "walk": _walk_numbers(walk),
+        "settling": {
+            "steps": [s.as_dict() for s in settling],
+            "worst_s": worst,
+            "target_s": sc.settling_time_s,
+        },
+        "poincare": [p.as_dict() for p in poinc],
+        "verdict": {
+            "walked": walked,
+            "settled_every_step": settled,
+            "poincare_all_inside_unit_circle": stable,
+            "ok": walked and settled and stable,
+        },
+        "promise": PROMISE,
+    }
+
+
+def _write(out_dir: Path, run: RabbitRun) -> tuple[Path, ...]:
+    from twistwalk.hzd.plots import plot_outputs, plot_phase_portrait
+
+    out_dir.mkdir(parents=True)
+    summary = out_dir / "summary.json"
+    summary.write_text(json.dumps(run.summary, indent=2, default=_json_default))
+    tr = [(s.x[:, :5] @ THETA_ROW, s.x[:, 5:] @ THETA_ROW) for s in run.walk.steps if len(s.t_s)]
+    portrait = plot_phase_portrait(
+        run.gait, out_dir / "phase_portrait.png", tr, transient_label="closed-loop steps"
+    )
+    outputs = plot_outputs(run.walk.steps, run.scenario.settling_time_s, out_dir / "outputs.png")
+    return (summary, portrait, outputs)
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
