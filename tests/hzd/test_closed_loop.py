@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from twistwalk.hzd.control import OutputController, RabbitControlSettings, tune_rabbit
+from twistwalk.hzd.control import OutputController, tune_rabbit
 from twistwalk.hzd.metrics import walk_settling
 from twistwalk.hzd.outputs import VirtualConstraints
 from twistwalk.hzd.poincare import poincare_jacobian, section_state

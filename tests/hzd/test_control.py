@@ -112,3 +112,43 @@ def test_projection_keeps_the_point_foot_rows(stance, constraints, gait):
     assert abs(F[0]) <= lim.friction_mu * F[1] + tol
     assert np.max(np.abs(u)) <= lim.torque_limit_n_m + tol
     assert proj.active  # some row binds
+
+
+def _orthogonal(a, b):
+    """The part of ``a`` orthogonal to ``b``."""
+    return a - (a @ b) / (b @ b) * b
+
+
+@pytest.mark.parametrize("row", ["friction_forward", "friction_backward", "normal_force_min"])
+def test_projection_acts_on_each_contact_row(stance, constraints, gait, row):
+    q, v = _state(constraints, gait, 4)
+    x = np.r_[q, v]
+    dec = decoupling(stance.terms(q, v), constraints.evaluate(q, v))
+    lim = PointFootLimits()
+    Rg, (fx0, fz0) = dec.reaction_gain, dec.reaction_offset
+    mu, fmin = lim.friction_mu, lim.normal_force_min_n
+    # a command that breaks exactly this row by 20 N, the other force unchanged
+    if row == "normal_force_min":
+        d = _orthogonal(-Rg[1], Rg[0])
+        v_cmd = (fz0 - fmin + 20.0) / (-Rg[1] @ d) * d
+    else:
+        sign = 1.0 if row == "friction_forward" else -1.0
+        d = _orthogonal(sign * Rg[0], Rg[1])
+        v_cmd = (mu * fz0 - sign * fx0 + 20.0) / (sign * Rg[0] @ d) * d
+    F_cmd = stance.forward(x, dec.torque(v_cmd), np.zeros(2))[10:12]
+    violated = {
+        "normal_force_min": fmin - F_cmd[1],
+        "friction_forward": F_cmd[0] - mu * F_cmd[1],
+        "friction_backward": -F_cmd[0] - mu * F_cmd[1],
+    }
+    assert violated[row] == pytest.approx(20.0, abs=1e-6)
+    proj = project_outputs(dec, lim, v_cmd)
+    assert proj.status == ProjectionStatus.PROJECTED and row in proj.active
+    F = stance.forward(x, dec.torque(proj.acceleration), np.zeros(2))[10:12]
+    after = {
+        "normal_force_min": fmin - F[1],
+        "friction_forward": F[0] - mu * F[1],
+        "friction_backward": -F[0] - mu * F[1],
+    }
+    assert after[row] == pytest.approx(0.0, abs=1e-6)  # binding, on the true dynamics
+    assert all(val <= 1e-6 for val in after.values())
