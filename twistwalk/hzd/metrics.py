@@ -73,7 +73,7 @@ def step_settling(
             times[i] = 0.0
         elif bad[-1] + 1 < ok.shape[0]:
             times[i] = float(log.t_s[bad[-1] + 1] - log.start_s)
-    complete = log.impact is not None and ok.shape[0] > 0
+    complete = log.touchdown and ok.shape[0] > 0
     within = bool(complete and np.all(times <= settling_time_s + 1e-12))
     empty = np.full(4, np.nan)
     return StepSettling(

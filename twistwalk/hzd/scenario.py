@@ -303,16 +303,18 @@ def _walk_numbers(walk: WalkResult) -> dict:
     logs = [s for s in walk.steps if len(s.t_s)]
     F = np.vstack([s.reaction_n for s in logs])
     status = np.concatenate([s.projection_status for s in logs])
+    loaded = F[:, 1] > 1.0  # MuJoCo: the landing foot carries nothing at its first sample
     return {
         "completed_steps": walk.completed_steps,
         "fell": walk.fell,
         "fall_reason": walk.fall_reason,
         "duration_s": float(walk.steps[-1].end_s),
-        "distance_m": float(sum(s.impact.new_stance_point_m[0] for s in walk.steps if s.impact)),
+        "stance_foot_advance_m": float(walk.steps[-1].stance_x_m - walk.steps[0].stance_x_m),
         "step_durations_s": [float(s.duration_s) for s in walk.steps],
         "post_impact_theta_dot_rad_s": [float(THETA_ROW @ s.x[0, 5:]) for s in logs],
         "normal_force_min_n": float(F[:, 1].min()),
-        "friction_ratio_max": float(np.max(np.abs(F[:, 0] / F[:, 1]))),
+        "friction_ratio_max": float(np.max(np.abs(F[loaded, 0] / F[loaded, 1]))),
+        "unloaded_stance_samples": int(np.sum(~loaded)),
         "torque_max_n_m": float(max(np.abs(s.torque_n_m).max() for s in logs)),
         "projection_active_fraction": float(np.mean(status != 0)),
         "projection_infeasible_samples": int(np.sum(status == 2)),

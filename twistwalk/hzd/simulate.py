@@ -122,7 +122,10 @@ class StepLog:
     end_s : float
         Time of the touchdown (or of the fall).
     impact : PointImpact or None
-        The impact ending the step (None when it ended in a fall).
+        The impact ending the step (None when it ended in a fall, or in an engine whose
+        contact resolves the impact itself, e.g. MuJoCo).
+    touchdown : bool
+        The step ended with the swing foot's touchdown (not in a fall).
     """
 
     start_s: float
@@ -136,6 +139,7 @@ class StepLog:
     projection_status: np.ndarray
     end_s: float
     impact: PointImpact | None
+    touchdown: bool
 
     @property
     def duration_s(self) -> float:
@@ -167,7 +171,7 @@ class WalkResult:
     @property
     def completed_steps(self) -> int:
         """Steps that ended in an impact."""
-        return sum(1 for s in self.steps if s.impact is not None)
+        return sum(1 for s in self.steps if s.touchdown)
 
 
 class _Fall(Exception):
@@ -304,6 +308,7 @@ class HybridEngine:
             projection_status=np.array(rec["st"], dtype=np.int8),
             end_s=float(t),
             impact=impact,
+            touchdown=impact is not None,
         )
         return log, x_next, reason
 
