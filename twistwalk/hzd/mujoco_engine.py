@@ -11,8 +11,8 @@ controller's clock restarts; MuJoCo's contact resolves the impact itself (no imp
 
 Falls: the hip below the height, the torso pitched beyond the bound, a step longer than
 the limit (the hybrid engine's thresholds), the stance foot without contact for 20 ms
-(lift-off), the stance foot sliding faster than 0.05 m/s after the landing's first 30 ms (slipping), a touchdown behind
-or at the stance foot (scuff).
+(lift-off), the stance foot sliding faster than 0.05 m/s after the landing's first 30 ms
+(slipping), a touchdown behind or at the stance foot (scuff).
 """
 
 from __future__ import annotations

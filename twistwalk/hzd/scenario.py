@@ -389,3 +389,27 @@ def _json_default(obj):
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m twistwalk.hzd.scenario``: run the scenario, print the report, exit 0 if ok."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m twistwalk.hzd.scenario", description=__doc__)
+    ap.add_argument("--steps", type=int, default=20, help="steps to walk")
+    ap.add_argument("--no-push", action="store_true", help="walk without the hip push")
+    ap.add_argument("--engine", choices=ENGINES, default="hybrid", help="simulator")
+    ap.add_argument("--out", type=Path, default=None, help="new directory for the results")
+    ap.add_argument("--gait", type=Path, default=None, help="HZD gait .npz (default: design)")
+    ap.add_argument("--no-poincare", action="store_true", help="skip the Poincaré Jacobians")
+    args = ap.parse_args(argv)
+    sc = RabbitScenario(poincare_steps=() if args.no_poincare else (1e-3, 3e-3))
+    run = run_rabbit(args.steps, not args.no_push, args.engine, args.out, args.gait, sc)
+    print(run.report())
+    for f in run.files:
+        print(f"wrote {f}")
+    return 0 if run.ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,36 @@
+"""RABBIT in MuJoCo: the MJCF against Pinocchio, and one step of the closed loop."""
+
+import numpy as np
+import pytest
+
+from twistwalk.errors import ModelError
+from twistwalk.hzd.metrics import walk_settling
+from twistwalk.hzd.mjcf import RabbitMujocoOptions, check_rabbit_mjcf, rabbit_mjcf
+from twistwalk.hzd.scenario import RabbitScenario, build_closed_loop, orbit_post_impact_state
+
+mujoco = pytest.importorskip("mujoco")
+
+
+def test_mjcf_matches_the_pinocchio_model(rabbit):
+    xml = rabbit_mjcf(rabbit, 2.5e-4, RabbitMujocoOptions())
+    model = mujoco.MjModel.from_xml_string(xml)
+    rng = np.random.default_rng(0)
+    worst = check_rabbit_mjcf(mujoco, model, rabbit, rng.standard_normal((4, 7)),
+                              rng.standard_normal((4, 7)))  # fmt: skip
+    assert worst < 1e-9
+    # a wrong inertia shows
+    bad = mujoco.MjModel.from_xml_string(xml.replace('mass="12"', 'mass="12.5"', 1))
+    with pytest.raises(ModelError, match="differs"):
+        check_rabbit_mjcf(mujoco, bad, rabbit, rng.standard_normal(7), rng.standard_normal(7))
+
+
+def test_two_mujoco_steps_walk_and_settle(gait):
+    from twistwalk.hzd.mujoco_engine import run_mujoco
+
+    # the scenario's steps: at dt = 5e-4 s the knees do not settle to the tolerance in MuJoCo
+    sc = RabbitScenario(period_s=1e-3, dt_s=2.5e-4)
+    engine, *_ = build_closed_loop(gait, sc)
+    walk = run_mujoco(engine, orbit_post_impact_state(gait), 2)
+    assert not walk.fell, walk.fall_reason
+    assert walk.completed_steps == 2
+    assert all(s.within_target for s in walk_settling(walk, sc.settling_time_s))
