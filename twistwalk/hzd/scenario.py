@@ -174,7 +174,7 @@ class RabbitRun:
             f"(worst {s['settling']['worst_s']} s)",
         ]
         for p in self.poincare:
-            lines.append(p.summary())
+            lines.append("hybrid engine's " + p.summary())
         lines.append(PROMISE)
         return "\n".join(lines)
 
@@ -359,6 +359,7 @@ def _summary(engine, sc, gait, tuning, mu1, mu2, walk, settling, poinc) -> dict:
             "target_s": sc.settling_time_s,
         },
         "poincare": [p.as_dict() for p in poinc],
+        "poincare_engine": "hybrid (the map is taken through the rigid impact map)",
         "verdict": {
             "walked": walked,
             "settled_every_step": settled,

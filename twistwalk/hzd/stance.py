@@ -15,7 +15,9 @@ both against Pinocchio's floating dynamics.
 
 from __future__ import annotations
 
+import os
 import shutil
+import tempfile
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -84,7 +86,17 @@ class _Buffered:
     def __init__(self, fn: ca.Function, jit: bool) -> None:
         self.jit = False
         if jit and shutil.which("gcc") is not None:
-            opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+            # the generated C and the shared object go to one temporary directory per user
+            # (CasADi's default is the working directory); CasADi gives its files unique
+            # names and removes them when the function is destroyed
+            tmp = os.path.join(tempfile.gettempdir(), f"twistwalk_jit_{os.getuid()}")
+            os.makedirs(tmp, mode=0o700, exist_ok=True)
+            opts = {
+                "jit": True,
+                "compiler": "shell",
+                "jit_name": fn.name(),
+                "jit_options": {"flags": ["-O2"], "directory": tmp + os.sep},
+            }
             try:
                 fn = ca.Function(fn.name(), fn.sx_in(), fn.call(fn.sx_in()), opts)
                 self.jit = True
