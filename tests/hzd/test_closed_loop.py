@@ -89,3 +89,19 @@ def test_run_rabbit_writes_a_new_directory_and_refuses_an_existing_one(gait, tmp
     assert (out / "phase_portrait.png").stat().st_size > 10_000
     with pytest.raises(OutputDirError, match="exists"):
         run_rabbit(steps=1, out=out, gait=gait, scenario=sc)
+
+
+def test_falls_are_detected_and_named(rabbit, parts, gait):
+    stance, vc, tuning = parts
+    ctl = OutputController(stance, vc, tuning.settings(period_s=PERIOD_S))
+    x0 = orbit_post_impact_state(gait)
+    # a shove of 1500 N on the hip for 0.1 s: the point foot cannot carry it
+    eng = HybridEngine(rabbit, stance, ctl, EngineSettings(dt_s=DT_S))
+    walk = eng.run(x0, 2, HipPush(force_n=(1500.0, 0.0), start_s=0.2, duration_s=0.1))
+    assert walk.fell and walk.completed_steps == 0
+    assert any(word in walk.fall_reason for word in ("slips", "lifts off", "hip at"))
+    # a step that does not end in time
+    short = HybridEngine(rabbit, stance, ctl, EngineSettings(dt_s=DT_S, step_time_max_s=0.3))
+    walk = short.run(x0, 1)
+    assert walk.fell and "did not end within 0.3 s" in walk.fall_reason
+    assert not walk_settling(walk, T_D)[0].within_target
