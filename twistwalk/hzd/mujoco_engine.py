@@ -165,10 +165,16 @@ def run_mujoco(
         x = r.stance_state()
         c = ctl.control(x[:5], x[5:])
         r.set_torque(c.torque_n_m)
-        for key, val in (("t", t), ("x", x), ("y", c.y_rad), ("dy", c.dy_rad_s)):
+        for key, val in (
+            ("t", t),
+            ("x", x),
+            ("y", c.y_rad),
+            ("dy", c.dy_rad_s),
+            ("u", c.torque_n_m),
+            ("F", r.foot_force(r.stance)),
+            ("st", int(c.status)),
+        ):
             rec[key].append(val)
-        rec["u"].append(c.torque_n_m), rec["st"].append(int(c.status))
-        rec["F"].append(r.foot_force(r.stance))
         for _ in range(engine.substeps):
             r.push(push, t)
             mujoco.mj_step(r.m, r.d)

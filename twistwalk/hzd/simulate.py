@@ -278,9 +278,16 @@ class HybridEngine:
                 c = self.controller.control(x[:5], x[5:])
                 u = c.torque_n_m
                 out = self._check(x, u, t, push, t0)
-                for key, val in (("t", t), ("x", x), ("y", c.y_rad), ("dy", c.dy_rad_s)):
+                for key, val in (
+                    ("t", t),
+                    ("x", x),
+                    ("y", c.y_rad),
+                    ("dy", c.dy_rad_s),
+                    ("u", u),
+                    ("F", out[10:12]),
+                    ("st", int(c.status)),
+                ):
                     rec[key].append(val)
-                rec["u"].append(u), rec["F"].append(out[10:12]), rec["st"].append(int(c.status))
                 for _ in range(self.substeps):
                     x_new = self._advance(x, u, t, dt, push)
                     z_old, nxt = out[13], self.stance.forward(x_new, u, np.zeros(2))
