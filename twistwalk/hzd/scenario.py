@@ -311,7 +311,9 @@ def _walk_numbers(walk: WalkResult) -> dict:
         "duration_s": float(walk.steps[-1].end_s),
         "stance_foot_advance_m": float(walk.steps[-1].stance_x_m - walk.steps[0].stance_x_m),
         "step_durations_s": [float(s.duration_s) for s in walk.steps],
-        "post_impact_theta_dot_rad_s": [float(THETA_ROW @ s.x[0, 5:]) for s in logs],
+        # the hybrid engine: the post-impact rate; MuJoCo: the rate at the touchdown sample,
+        # before the soft contact has resolved the landing (not a post-impact value)
+        "theta_dot_at_step_start_rad_s": [float(THETA_ROW @ s.x[0, 5:]) for s in logs],
         "normal_force_min_n": float(F[:, 1].min()),
         "friction_ratio_max": float(np.max(np.abs(F[loaded, 0] / F[loaded, 1]))),
         "unloaded_stance_samples": int(np.sum(~loaded)),
