@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 
 import numpy as np
@@ -40,7 +42,7 @@ def test_every_command_takes_the_flag(capsys):
 def test_a_command_without_a_rabbit_runner_says_so(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     served = {c for c, r in RUNNERS if r == "rabbit"}
-    missing = [c for c in ("view", "atlas") if c not in served]
+    missing = [c for c in ("view", "atlas", "campaign") if c not in served]
     assert missing, "every command serves rabbit: pick another command for this test"
     argv = {"view": ["view", "run"]}.get(missing[0], [missing[0]])
     assert main([*argv, "--robot", "rabbit"]) == ExitCode.FAILURE
@@ -58,10 +60,21 @@ def test_a_flag_the_robot_does_not_read_is_refused(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_optimize_rabbit_finds_verifies_and_writes_the_gait(tmp_path, capsys):
-    out = tmp_path / "ref.npz"
-    assert main(["optimize", "--robot", "rabbit", "--out", str(out), "--json", "--quiet"]) == 0
-    summary = json.loads(capsys.readouterr().out)
+@pytest.fixture(scope="module")
+def rabbit_gait(tmp_path_factory):
+    """``optimize --robot rabbit --json`` once: (the gait file, its JSON summary, the dir)."""
+    folder = tmp_path_factory.mktemp("rabbit")
+    out = folder / "ref.npz"
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        code = main(["optimize", "--robot", "rabbit", "--intervals", "20", "--out", str(out),
+                     "--json", "--quiet"])  # fmt: skip
+    assert code == 0
+    return out, json.loads(buffer.getvalue()), folder
+
+
+def test_optimize_rabbit_finds_verifies_and_writes_the_gait(rabbit_gait):
+    out, summary, folder = rabbit_gait
     assert summary["robot"] == "rabbit"
     assert abs(summary["speed_m_s"] - 0.5) < 1e-3 and abs(summary["step_length_m"] - 0.4) < 1e-6
     assert summary["friction_ratio_required"] <= 0.6
@@ -69,4 +82,30 @@ def test_optimize_rabbit_finds_verifies_and_writes_the_gait(tmp_path, capsys):
     assert 0.0 < abs(summary["poincare_eigenvalue"]) < 1.0
     with np.load(out) as data:
         assert data["alpha_rad"].shape[0] == 4
-    assert [p.name for p in tmp_path.iterdir()] == ["ref.npz"]  # no temporary left
+    assert [p.name for p in folder.iterdir()] == ["ref.npz"]  # no temporary left
+
+
+def test_simulate_rabbit_walks_settles_and_reports(rabbit_gait, tmp_path, capsys):
+    gait, _, _ = rabbit_gait
+    out = tmp_path / "run"
+    argv = ["simulate", "--robot", "rabbit", "--steps", "2", "--reference", str(gait)]
+    assert main([*argv, "--out", str(out)]) == ExitCode.OK
+    text = capsys.readouterr().out
+    assert "RABBIT, hybrid engine: 2/2 steps, no fall" in text
+    assert "settled within T^d after every impact: True" in text
+    assert "all inside the unit circle" in text
+    assert "certificate of these gains: FAIL" in text  # the rules' gains, honestly
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["verdict"]["ok"] and summary["engine"] == "hybrid"
+    assert {p.name for p in out.iterdir()} >= {"summary.json", "phase_portrait.png", "outputs.png"}
+    assert main([*argv, "--out", str(out)]) == ExitCode.FAILURE  # an existing run is kept
+    assert "exists" in capsys.readouterr().err
+
+
+def test_tune_rabbit_is_the_rules_without_biped7s_foot(capsys):
+    argv = ["tune", "--robot", "rabbit", "--N", "26.3", "--r0", "0.05", "--settling-time", "0.4"]
+    code = main([*argv, "--json"])
+    result = json.loads(capsys.readouterr().out)
+    assert result["authority"] is None and code == ExitCode.FELL_OR_NOT_CERTIFIED
+    assert main([*argv, "--feasible"]) == ExitCode.FAILURE
+    assert "--feasible does not apply to this robot" in _one_line(capsys)

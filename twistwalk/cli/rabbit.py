@@ -83,3 +83,62 @@ def _gait_json(gait: object, out: Path) -> dict[str, object]:
         "poincare_eigenvalue_design",
     )  # fmt: skip
     return {"robot": "rabbit", "out": str(out), **{k: float(getattr(gait, k)) for k in keys}}
+
+
+#: Where ``simulate --robot rabbit`` writes when ``--out`` is not given.
+RABBIT_OUT = "runs/rabbit"
+
+
+def simulate_rabbit(args: argparse.Namespace) -> int:
+    """``twistwalk simulate --robot rabbit``: the pushed walk under twisting control of y.
+
+    ``--engine twistwalk`` (the default) runs RABBIT's own reference engine, the rigid
+    hybrid model (:mod:`twistwalk.hzd.simulate`); ``--engine mujoco`` runs MuJoCo. The
+    flags not given keep RABBIT's scenario defaults (:class:`~twistwalk.hzd.scenario.
+    RabbitScenario`: T^d = 0.4 s, 0.01 rad initial error), not biped7's. Exit 3 when the
+    robot fell, 0 otherwise (the verdict is printed and in ``summary.json``).
+    """
+    from dataclasses import replace
+
+    from twistwalk.cli.common import ExitCode, _number
+    from twistwalk.cli.robots import parser_defaults
+    from twistwalk.errors import ParameterError
+    from twistwalk.hzd.scenario import RabbitScenario, run_rabbit
+
+    defaults = parser_defaults(args._subparser)
+    given = {d for d, v in vars(args).items() if defaults.get(d) != v}
+    out = args.out if "out" in given else RABBIT_OUT
+    steps = _number("--steps", args.steps)
+    if steps != int(steps) or steps < 1:
+        raise ParameterError(f"--steps {args.steps!r} must be a whole number >= 1")
+    changes: dict[str, object] = {"gains": "certified" if args.certified else "rules"}
+    if "settling_time" in given:
+        changes["settling_time_s"] = _number("--settling-time", args.settling_time)
+    if "initial_error" in given:
+        changes["initial_error_rad"] = _number("--initial-error", args.initial_error)
+    scenario = replace(RabbitScenario(), **changes)
+    engine = "mujoco" if args.engine == "mujoco" else "hybrid"
+    run = run_rabbit(steps=int(steps), push=not args.no_push, engine=engine, out=out,
+                     gait=args.reference, scenario=scenario)  # fmt: skip
+    if args.json:
+        print(json.dumps(run.summary, indent=2, default=float))
+    else:
+        print(run.report())
+        print(_certificate_line(run))
+        print(f"wrote {out}")
+    return int(ExitCode.FELL_OR_NOT_CERTIFIED if run.walk.fell else ExitCode.OK)
+
+
+def _certificate_line(run: object) -> str:
+    """Say whether the rules' gains are certified for T^d (the rigorous bound)."""
+    tuning = run.summary["tuning"]  # type: ignore[attr-defined]
+    bound = tuning["certificate_bound_s"]
+    td = run.scenario.settling_time_s  # type: ignore[attr-defined]
+    if bound is None:
+        return "certificate of the rules' gains: not evaluated"
+    used = "these gains" if tuning["gains"] == "rules" else "the rules' gains (not used here)"
+    met = bound <= td
+    return (
+        f"certificate of {used}: {'PASS' if met else 'FAIL'}, rigorous worst case {bound:.3g} s "
+        f"against T^d = {td} s" + ("" if met else "; --certified takes gains that meet it")
+    )

@@ -18,7 +18,14 @@ from dataclasses import dataclass
 from twistwalk.errors import ParameterError
 from twistwalk.robots.registry import DEFAULT_ROBOT, get_robot, robot_names
 
-__all__ = ["RUNNERS", "Runner", "UnsupportedRobotError", "add_robot_flag", "command_for"]
+__all__ = [
+    "RUNNERS",
+    "Runner",
+    "UnsupportedRobotError",
+    "add_robot_flag",
+    "command_for",
+    "parser_defaults",
+]
 
 
 class UnsupportedRobotError(ParameterError):
@@ -48,6 +55,39 @@ RUNNERS: dict[tuple[str, str], Runner] = {
         "twistwalk.cli.rabbit:optimize_rabbit",
         ("speed", "intervals", "out", "json", "plot", "quiet"),
     ),
+    ("simulate", "rabbit"): Runner(
+        "twistwalk.cli.rabbit:simulate_rabbit",
+        (
+            "steps",
+            "no_push",
+            "engine",
+            "out",
+            "reference",
+            "certified",
+            "settling_time",
+            "initial_error",
+            "json",
+        ),
+    ),  # fmt: skip
+    # the rules and the certificate are the error dynamics' own: no robot in them
+    ("tune", "rabbit"): Runner(
+        "twistwalk.cli.tune:_cmd_tune",
+        (
+            "N",
+            "r0",
+            "settling_time",
+            "beta",
+            "eta",
+            "epsilon",
+            "rho",
+            "gains",
+            "boundary_layer",
+            "certified",
+            "seed",
+            "samples",
+            "json",
+        ),
+    ),  # fmt: skip
 }
 
 
@@ -96,11 +136,25 @@ def command_for(command: str, args: argparse.Namespace) -> Callable[[argparse.Na
 
 
 def _flags_given(args: argparse.Namespace, parser: argparse.ArgumentParser) -> set[str]:
-    """Destinations whose value differs from the subcommand parser's default."""
+    """Destinations whose value differs from what an empty command line would give."""
+    defaults = parser_defaults(parser)
     return {
         dest
         for dest, value in vars(args).items()
-        if dest not in ("func", "command")
-        and not dest.startswith("_")
-        and parser.get_default(dest) != value
-    }
+        if dest not in ("func", "command") and not dest.startswith("_")
+        and defaults.get(dest) != value
+    }  # fmt: skip
+
+
+def parser_defaults(parser: argparse.ArgumentParser) -> dict[str, object]:
+    """Return the namespace argparse starts from: each destination's first action's default.
+
+    (``parser.get_default`` returns the first *non-None* default, which differs for a
+    pair of flags sharing a destination, e.g. ``--dcm-barrier`` / ``--no-dcm-barrier``.)
+    """
+    out: dict[str, object] = {}
+    for action in parser._actions:  # argparse has no public list of its actions
+        if action.dest != argparse.SUPPRESS and action.dest not in out:
+            if action.default is not argparse.SUPPRESS:
+                out[action.dest] = action.default
+    return out

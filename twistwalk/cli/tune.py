@@ -165,7 +165,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         raise ParameterError(_flag_message(exc, _TUNE_FLAGS, texts)) from None
     mode = "certified" if args.certified else ("given" if args.gains is not None else "rules")
 
-    authority = _tune_authority(args, gains, N, r0)
+    # the foot's authority is biped7's (its reference and stance model); the rules are not
+    authority = _tune_authority(args, gains, N, r0) if args.robot == "biped7" else None
 
     status = ExitCode.OK if _certified(cert) else ExitCode.FELL_OR_NOT_CERTIFIED
     if args.json:
@@ -185,7 +186,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         text = text.replace("(given;", "(certified;")
     print(text)
     print(cert.summary())
-    print(_authority_text(authority))
+    if authority is not None:
+        print(_authority_text(authority))
     return int(status)
 
 

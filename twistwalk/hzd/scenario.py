@@ -171,12 +171,16 @@ class RabbitRun:
             f"gains mu1={self.mu1:.4g} mu2={self.mu2:.4g} ({self.scenario.gains}), "
             f"N={self.tuning.N:.4g} rad/s^2, T^d={self.scenario.settling_time_s} s",
             f"settled within T^d after every impact: {v['settled_every_step']} "
-            f"(worst {s['settling']['worst_s']} s)",
+            f"(worst {_seconds(s['settling']['worst_s'])})",
         ]
         for p in self.poincare:
             lines.append("hybrid engine's " + p.summary())
         lines.append(PROMISE)
         return "\n".join(lines)
+
+
+def _seconds(t: float | None) -> str:
+    return "never" if t is None else f"{t:.3g} s"
 
 
 def _check_out(out) -> Path | None:
