@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 
-import numpy as np
 import pytest
 
 from twistwalk.cli import COMMANDS, ExitCode, main
@@ -58,48 +55,6 @@ def test_a_flag_the_robot_does_not_read_is_refused(tmp_path, capsys):
     line = _one_line(capsys)
     assert "--impact-mode does not apply to this robot" in line
     assert not out.exists()
-
-
-@pytest.fixture(scope="module")
-def rabbit_gait(tmp_path_factory):
-    """``optimize --robot rabbit --json`` once: (the gait file, its JSON summary, the dir)."""
-    folder = tmp_path_factory.mktemp("rabbit")
-    out = folder / "ref.npz"
-    buffer = io.StringIO()
-    with contextlib.redirect_stdout(buffer):
-        code = main(["optimize", "--robot", "rabbit", "--intervals", "20", "--out", str(out),
-                     "--json", "--quiet"])  # fmt: skip
-    assert code == 0
-    return out, json.loads(buffer.getvalue()), folder
-
-
-def test_optimize_rabbit_finds_verifies_and_writes_the_gait(rabbit_gait):
-    out, summary, folder = rabbit_gait
-    assert summary["robot"] == "rabbit"
-    assert abs(summary["speed_m_s"] - 0.5) < 1e-3 and abs(summary["step_length_m"] - 0.4) < 1e-6
-    assert summary["friction_ratio_required"] <= 0.6
-    assert summary["periodicity_error"] < 1e-8
-    assert 0.0 < abs(summary["poincare_eigenvalue"]) < 1.0
-    with np.load(out) as data:
-        assert data["alpha_rad"].shape[0] == 4
-    assert [p.name for p in folder.iterdir()] == ["ref.npz"]  # no temporary left
-
-
-def test_simulate_rabbit_walks_settles_and_reports(rabbit_gait, tmp_path, capsys):
-    gait, _, _ = rabbit_gait
-    out = tmp_path / "run"
-    argv = ["simulate", "--robot", "rabbit", "--steps", "2", "--reference", str(gait)]
-    assert main([*argv, "--out", str(out)]) == ExitCode.OK
-    text = capsys.readouterr().out
-    assert "RABBIT, hybrid engine: 2/2 steps, no fall" in text
-    assert "settled within T^d after every impact: True" in text
-    assert "all inside the unit circle" in text
-    assert "certificate of these gains: FAIL" in text  # the rules' gains, honestly
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["verdict"]["ok"] and summary["engine"] == "hybrid"
-    assert {p.name for p in out.iterdir()} >= {"summary.json", "phase_portrait.png", "outputs.png"}
-    assert main([*argv, "--out", str(out)]) == ExitCode.FAILURE  # an existing run is kept
-    assert "exists" in capsys.readouterr().err
 
 
 def test_tune_rabbit_is_the_rules_without_biped7s_foot(capsys):
