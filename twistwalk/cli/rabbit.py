@@ -1,4 +1,4 @@
-"""The commands for RABBIT (``--robot rabbit``): the HZD gait, designed and verified."""
+"""The commands for RABBIT (``--robot rabbit``): the HZD gait, the pushed walk, its 3D view."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["optimize_rabbit"]
+__all__ = ["optimize_rabbit", "simulate_rabbit", "view_rabbit"]
 
 
 def optimize_rabbit(args: argparse.Namespace) -> int:
@@ -142,3 +142,73 @@ def _certificate_line(run: object) -> str:
         f"certificate of {used}: {'PASS' if met else 'FAIL'}, rigorous worst case {bound:.3g} s "
         f"against T^d = {td} s" + ("" if met else "; --certified takes gains that meet it")
     )
+
+
+def view_rabbit(args: argparse.Namespace) -> int:
+    """``twistwalk view --robot rabbit DIR``: RABBIT's walk in Meshcat, or ``--html FILE``.
+
+    DIR is a run written by ``simulate --robot rabbit --out DIR`` (its ``run.npz``); a
+    biped7 run or a missing directory is refused in one line. With ``--html`` the
+    self-contained animated page is written and the command exits; otherwise a Meshcat
+    server is started, its URL printed, and it serves until Ctrl-C.
+    """
+    from twistwalk.errors import ParameterError
+    from twistwalk.hzd.view import export_rabbit_html, load_rabbit_run
+
+    if args.run_dir is None:
+        raise ParameterError("view --robot rabbit needs DIR, a run of 'simulate --robot rabbit'")
+    for name in ("speed", "fps"):
+        if not getattr(args, name) > 0:
+            raise ParameterError(f"--{name} {getattr(args, name)} must be > 0")
+    motion = load_rabbit_run(args.run_dir)
+    steps = len(motion.stance_foot_x_m)
+    what = f"RABBIT run {args.run_dir} ({motion.engine} engine, {steps} steps)"
+    if args.html is not None:
+        res = export_rabbit_html(motion, args.html, fps=args.fps, speed=args.speed)
+        print(
+            f"wrote {res.path}: {what}, {res.scene.n_frames} frames at {args.fps:g} fps, "
+            f"{res.size_bytes / 1e6:.2f} MB in {res.seconds:.1f} s",
+            flush=True,
+        )
+        return 0
+    return _serve_rabbit(args, motion, what)
+
+
+def _serve_rabbit(args: argparse.Namespace, motion: object, what: str) -> int:
+    """Show ``motion`` on a live Meshcat server until Ctrl-C (or SIGTERM)."""
+    import signal
+    import threading
+    import time
+    import webbrowser
+
+    from twistwalk.hzd.view import build_rabbit_scene
+    from twistwalk.viz import MeshcatView, ViewerServerError
+
+    with MeshcatView(host=args.host) as view:
+        for port in view.server.skipped_web_ports:
+            print(f"port {port} is in use; trying the next one", flush=True)
+        with view._answering():  # a silent server: one line, not a ZMQ traceback
+            scene = build_rabbit_scene(view.vis, motion, fps=args.fps, speed=args.speed)
+        print(f"{what}: {scene.n_frames} frames, {scene.animation_duration_s:.2f} s", flush=True)
+        print(f"Meshcat viewer: {view.url}", flush=True)
+        if not args.no_open:
+            webbrowser.open(view.url, new=2)
+
+        def _interrupt(signum: int, frame: object) -> None:
+            raise KeyboardInterrupt
+
+        main_thread = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
+        try:
+            print("serving; press Ctrl-C to stop", flush=True)
+            while view.server.alive():
+                time.sleep(0.2)
+            raise ViewerServerError(
+                f"the meshcat server exited unexpectedly (code {view.server.process.poll()})"
+            )
+        except KeyboardInterrupt:
+            print("stopped", flush=True)
+        finally:
+            if main_thread:
+                signal.signal(signal.SIGTERM, previous)
+    return 0

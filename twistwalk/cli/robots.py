@@ -69,6 +69,10 @@ RUNNERS: dict[tuple[str, str], Runner] = {
             "json",
         ),
     ),  # fmt: skip
+    ("view", "rabbit"): Runner(
+        "twistwalk.cli.rabbit:view_rabbit",
+        ("run_dir", "html", "speed", "fps", "host", "no_open"),
+    ),
     # the rules and the certificate are the error dynamics' own: no robot in them
     ("tune", "rabbit"): Runner(
         "twistwalk.cli.tune:_cmd_tune",

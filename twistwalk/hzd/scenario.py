@@ -4,8 +4,9 @@
 gait, tunes the twisting gains for ``T^d`` (:func:`twistwalk.hzd.control.tune_rabbit`),
 walks ``steps`` steps from the orbit with an initial output error and the paper's hip push,
 measures the settling of every output after every impact, computes the closed-loop
-Poincaré map's eigenvalues, and with ``out`` writes ``summary.json`` and the figures into a
-new directory (an existing one is refused).
+Poincaré map's eigenvalues, and with ``out`` writes ``summary.json``, the figures and
+``run.npz`` (the walk in the world frame, :mod:`twistwalk.hzd.view`) into a new directory
+(an existing one is refused).
 
 For the command line (``twistwalk simulate --robot rabbit``)::
 
@@ -255,7 +256,7 @@ def run_rabbit(
     engine : str
         ``"hybrid"`` (:mod:`twistwalk.hzd.simulate`, the reference) or ``"mujoco"``.
     out : path-like, optional
-        New directory for ``summary.json`` and the figures (an existing one is refused,
+        New directory for ``summary.json``, the figures and ``run.npz`` (an existing one is refused,
         before any work).
     gait : HzdGait or path-like, optional
         The gait (an ``.npz`` of :meth:`HzdGait.save`); None designs the default one
@@ -378,6 +379,7 @@ def _summary(engine, sc, gait, tuning, mu1, mu2, walk, settling, poinc) -> dict:
 
 def _write(out_dir: Path, run: RabbitRun) -> tuple[Path, ...]:
     from twistwalk.hzd.plots import plot_outputs, plot_phase_portrait
+    from twistwalk.hzd.view import run_arrays, write_run_file
 
     out_dir.mkdir(parents=True)
     summary = out_dir / "summary.json"
@@ -387,7 +389,11 @@ def _write(out_dir: Path, run: RabbitRun) -> tuple[Path, ...]:
         run.gait, out_dir / "phase_portrait.png", tr, transient_label="closed-loop steps"
     )
     outputs = plot_outputs(run.walk.steps, run.scenario.settling_time_s, out_dir / "outputs.png")
-    return (summary, portrait, outputs)
+    sc = run.scenario
+    push = HipPush(tuple(sc.push_force_n), sc.push_start_s, sc.push_duration_s)
+    arrays = run_arrays(run.walk, RabbitModel(), push, sc.push, run.summary["engine"])
+    replay = write_run_file(out_dir / "run.npz", arrays)
+    return (summary, portrait, outputs, replay)
 
 
 def _json_default(obj):
