@@ -1,4 +1,4 @@
-"""Execution time of the notebooks (issue 8: all five within 5 minutes in short mode).
+"""Execution time of the notebooks (issue 8: the first five within 5 minutes in short mode).
 
 Runs every ``notebooks/*.ipynb`` with nbclient in a ``python3`` kernel of this
 interpreter, in short mode (``TWISTWALK_SHORT=1``) unless ``--full``, and prints

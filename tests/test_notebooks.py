@@ -6,7 +6,8 @@ JUPYTER_PATH, so that no other installed kernel is picked up), with
 ``TWISTWALK_SHORT=1`` (the notebooks' short mode) and a temporary working
 directory. The committed notebooks must carry no outputs.
 
-Timing of the short mode (the issue asks for all five within 5 minutes):
+Timing of the short mode (issue 8 asked for the first five within 5 minutes; the sixth,
+RABBIT's, adds about a minute):
 ``python benchmarks/bench_notebooks.py``.
 """
 
@@ -29,6 +30,7 @@ EXPECTED = (
     "03_tuning_and_certificate.ipynb",
     "04_walking_and_push.ipynb",
     "05_meshcat.ipynb",
+    "06_rabbit.ipynb",
 )
 #: Per-cell timeout (s); the whole short run takes well under a minute per notebook.
 CELL_TIMEOUT_S = 300
@@ -52,7 +54,7 @@ def kernel_env(tmp_path_factory):
     return {"JUPYTER_PATH": str(base)}
 
 
-def test_the_five_notebooks_are_there():
+def test_the_six_notebooks_are_there():
     assert tuple(sorted(p.name for p in NOTEBOOK_DIR.glob("*.ipynb"))) == EXPECTED
 
 
