@@ -164,6 +164,27 @@ def test_scene_places_each_tibia_between_its_knee_and_foot(run, rabbit, meshcat)
             assert keys[k]["value"] == pytest.approx([mid[0], y, mid[1]], abs=1e-9)
 
 
+def test_a_fall_in_the_summary_is_marked(run, rabbit, meshcat, tmp_path):
+    import json
+    import shutil
+
+    from twistwalk.hzd.view import build_rabbit_scene
+
+    d = tmp_path / "fell"
+    shutil.copytree(run[0], d)
+    summary = json.loads((d / "summary.json").read_text())
+    summary["walk"].update(fell=True, fall_reason="stance foot slips at t=2.9 s")
+    (d / "summary.json").write_text(json.dumps(summary))
+    motion = load_rabbit_run(d)
+    assert motion.fell and motion.fall_reason.startswith("stance foot slips")
+    rec = _Recorder()
+    info = build_rabbit_scene(meshcat.Visualizer(window=rec), motion, model=rabbit)
+    objects = {c["path"] for c in rec.commands if c["type"] == "set_object"}
+    assert {"/meshcat/fall/disc", "/meshcat/fall/label"} <= objects
+    assert info.texts[0].fall_from == info.n_frames - 1
+    assert not load_rabbit_run(run[0]).fell
+
+
 def _embedded(html):
     umsgpack = pytest.importorskip("umsgpack")
     blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)
