@@ -130,13 +130,25 @@ def command_for(command: str, args: argparse.Namespace) -> Callable[[argparse.Na
     given = _flags_given(args, args._subparser)
     stray = sorted(given - set(runner.flags) - {"robot"})
     if stray:
-        flags = ", ".join("--" + f.replace("_", "-") for f in stray)
-        reads = ", ".join("--" + f.replace("_", "-") for f in runner.flags)
+        parser = args._subparser
+        flags = ", ".join(_flag(parser, f) for f in stray)
+        reads = ", ".join(_flag(parser, f) for f in runner.flags)
         raise UnsupportedRobotError(
-            f"{command} --robot {robot.name}: {flags} does not apply to this robot; its flags "
+            f"{command} --robot {robot.name}: {flags} "
+            f"{'does' if len(stray) == 1 else 'do'} not apply to this robot; its flags "
             f"are {reads}"
         )
     return runner.load()
+
+
+def _flag(parser: argparse.ArgumentParser, dest: str) -> str:
+    """How the command line spells the destination ``dest`` (its option, or its metavar)."""
+    for action in parser._actions:
+        if action.dest == dest:
+            if action.option_strings:
+                return max(action.option_strings, key=len)
+            return str(action.metavar or dest).upper()
+    return "--" + dest.replace("_", "-")
 
 
 def _flags_given(args: argparse.Namespace, parser: argparse.ArgumentParser) -> set[str]:
