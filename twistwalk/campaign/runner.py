@@ -8,6 +8,17 @@ Tuning: the gains are those of the tuning rules for the spec's *design* push
 (``design_push_force_N``, the paper's 50 N by default), the same for every run
 of a controller whatever push the run applies, as a controller on a robot
 would be: the campaign asks what pushes a given controller survives.
+
+Batches: :func:`run_chunk` runs several runs in one Dask task (one row per
+run, in the given order; a run that fails is that run's error row).
+:func:`warm_worker` builds a worker's state (imports, robot, reference, the
+tunings of the spec's controllers) once, before its first chunk.
+
+What a row does not need is not computed: the foot's authority report
+(:func:`~twistwalk.pipeline.scenario.authority_report`, about 0.16 s per
+contact-limit and tuning key) is only computed when the run's gains depend on
+it (``authority_gains``) or the scenario reads it (an initial error); the row's
+columns (:data:`METRIC_COLUMNS`) never read it (see :func:`row_authority`).
 """
 
 from __future__ import annotations
@@ -31,9 +42,12 @@ __all__ = [
     "metrics_from_result",
     "model_scales",
     "nominal_tuning",
+    "row_authority",
+    "run_chunk",
     "run_options",
     "run_task",
     "sim_biped",
+    "warm_worker",
     "worker_state",
 ]
 
@@ -142,6 +156,22 @@ def _authority(options: Any, tuning: dict[str, Any]) -> dict[str, Any]:
     return copy.deepcopy(_AUTHORITY[key])
 
 
+def row_authority(options: Any, tuning: dict[str, Any]) -> dict[str, Any]:
+    """Return the authority report that ``run_scenario`` gets for the run's row.
+
+    The row's columns never read ``summary["authority"]``; the report changes the
+    run only through the gains (``options.authority_gains``), and
+    ``run_scenario`` reads it for the least time of an initial error. In those
+    cases it is the real report (:func:`_authority`, cached per key); otherwise an
+    empty dict, so that ``run_scenario`` (which computes the report when given
+    ``None``) skips it: the summary's ``authority`` is then ``{}`` and its verdict
+    lacks the authority's sentence, neither of which is in the row.
+    """
+    if options.authority_gains or options.initial_error_rad > 0.0:
+        return _authority(options, tuning)
+    return {}
+
+
 def nominal_tuning(options: Any, design_push_force_N: tuple[float, float]) -> dict[str, Any]:
     """Return the paper's tuning (rules' gains, eps = 0.1) for the design push (cached)."""
     base = replace(options, push_force_N=tuple(design_push_force_N), gains=None,
@@ -245,7 +275,7 @@ def run_task(run: RunSpec) -> dict[str, Any]:
         options, tuning = run_options(run, reference.step_time_s)
         scaled = sim_biped(*model_scales(run))
         result = run_scenario(biped, reference, options, tuning=tuning, sim_biped=scaled,
-                              authority=_authority(options, tuning))  # fmt: skip
+                              authority=row_authority(options, tuning))  # fmt: skip
         row.update(status="ok", error=None, metrics=metrics_from_result(result))
     except Exception as exc:  # the error is the result of this run
         msg = " ".join(f"{type(exc).__name__}: {exc}".split())
@@ -254,3 +284,34 @@ def run_task(run: RunSpec) -> dict[str, Any]:
     row["wall_time_s"] = time.perf_counter() - t0
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row
+
+
+def run_chunk(runs: tuple[RunSpec, ...]) -> list[dict[str, Any]]:
+    """Run several runs in turn (one Dask task); return their rows in the same order.
+
+    A run that fails is that run's error row (:func:`run_task`); the other runs
+    of the chunk are unaffected.
+    """
+    return [run_task(run) for run in runs]
+
+
+def warm_worker(runs: tuple[RunSpec, ...]) -> dict[str, Any]:
+    """Build this process's state for ``runs`` once: imports, robot, reference, tunings.
+
+    ``runs``: one run per controller (and per simulated robot) of the spec. What is
+    built is what the caches of this module keep, so a later run finds it; a run
+    whose options are bad is skipped here (its own task reports the error).
+    Returns ``{"worker": host:pid, "warm_s": seconds}``.
+    """
+    t0 = time.perf_counter()
+    import twistwalk.pipeline  # noqa: F401  (the imports of a run)
+
+    _, reference = worker_state()
+    for run in runs:
+        try:
+            options, tuning = run_options(run, reference.step_time_s)
+            sim_biped(*model_scales(run))
+            row_authority(options, tuning)
+        except Exception:  # noqa: S112  (reported by the run's own task)
+            continue
+    return {"worker": f"{socket.gethostname()}:{os.getpid()}", "warm_s": time.perf_counter() - t0}

@@ -32,7 +32,7 @@ from twistwalk.campaign.errors import CampaignError, SpecMismatchError
 from twistwalk.campaign.runner import METRIC_COLUMNS
 from twistwalk.campaign.spec import CampaignSpec, canonical_json
 
-__all__ = ["CSV_NAME", "STORE_NAME", "ResultStore", "csv_columns"]
+__all__ = ["CSV_NAME", "STORE_NAME", "ResultStore", "csv_columns", "peek_store"]
 
 STORE_NAME = "results.sqlite"
 CSV_NAME = "results.csv"
@@ -57,6 +57,20 @@ def csv_columns(axis_names: tuple[str, ...]) -> list[str]:
     """Columns of ``results.csv``: id, controller, axes, status, metrics, wall time."""
     return ["run_id", "index", "controller", *axis_names, "status", "error",
             *METRIC_COLUMNS, "wall_time_s"]  # fmt: skip
+
+
+def peek_store(out_dir: str | Path) -> tuple[str | None, set[str]]:
+    """Return ``(spec hash, stored run ids)`` of DIR's store; creates nothing.
+
+    ``(None, set())`` when DIR holds no store.
+    """
+    if not (Path(out_dir) / STORE_NAME).is_file():
+        return None, set()
+    store = ResultStore(out_dir)
+    try:
+        return store.stored_hash(), store.done_ids()
+    finally:
+        store.close()
 
 
 class ResultStore:
@@ -142,17 +156,25 @@ class ResultStore:
 
     def add(self, row: dict[str, Any]) -> bool:
         """Commit one row (one transaction); return False if its run id was stored already."""
-        values = (
-            row["run_id"], int(row["index"]), row["controller"], canonical_json(row["params"]),
-            row["status"], row.get("error"), json.dumps(row.get("metrics", {}), sort_keys=True),
-            row.get("wall_time_s"), row.get("worker"),
-            datetime.now(timezone.utc).isoformat(timespec="milliseconds"),
-        )  # fmt: skip
+        return self.add_many([row])[0]
+
+    def add_many(self, rows: list[dict[str, Any]]) -> list[bool]:
+        """Commit rows in one transaction (all or none); per row, False if stored already."""
+        finished = datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+        added = []
         with self.db:
-            cur = self.db.execute(
-                "INSERT OR IGNORE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", values
-            )
-        return cur.rowcount == 1
+            for row in rows:
+                values = (
+                    row["run_id"], int(row["index"]), row["controller"],
+                    canonical_json(row["params"]), row["status"], row.get("error"),
+                    json.dumps(row.get("metrics", {}), sort_keys=True), row.get("wall_time_s"),
+                    row.get("worker"), finished,
+                )  # fmt: skip
+                cur = self.db.execute(
+                    "INSERT OR IGNORE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", values
+                )
+                added.append(cur.rowcount == 1)
+        return added
 
     def count(self) -> int:
         """Return the number of stored rows."""
