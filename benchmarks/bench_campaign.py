@@ -20,7 +20,7 @@ chunk size and the number of tasks.
   (every column but the wall time): the share of this tree's changes.
 
 Run: python benchmarks/bench_campaign.py [--all] [--workers 2] [--repeats 1]
-     [--peer-runs 24] [--no-figures] [--baseline-tree DIR]
+     [--peer-runs 24] [--no-figures] [--baseline-tree DIR [--baseline-first]]
 Noisy on a shared machine: the load average is printed before and after.
 """
 
@@ -126,6 +126,7 @@ def main() -> None:
     ap.add_argument("--peer-runs", type=int, default=24)
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--baseline-tree", type=Path, default=None)
+    ap.add_argument("--baseline-first", action="store_true", help="run the baseline first")
     args = ap.parse_args()
     print(f"load average before: {os.getloadavg()}")
     with tempfile.TemporaryDirectory(prefix="bench-campaign-") as tmp:
@@ -133,6 +134,8 @@ def main() -> None:
         trees = {"this tree": ROOT}
         if args.baseline_tree is not None:
             trees["baseline tree"] = args.baseline_tree.resolve()
+            if args.baseline_first:
+                trees = dict(reversed(list(trees.items())))
         best: dict[str, dict] = {}
         for rep in range(args.repeats):
             for label, tree in trees.items():
