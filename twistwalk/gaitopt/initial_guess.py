@@ -32,8 +32,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as cs
 import numpy as np
-from scipy.optimize import least_squares
 
 from twistwalk.errors import InfeasibleGaitError, ParameterError
 from twistwalk.model.conventions import relabel
@@ -92,6 +92,67 @@ class InitialGuess:
         )
 
 
+#: Unknowns of the double-support inverse kinematics among the six stance coordinates.
+_IK_UNKNOWNS = (0, 2, 3, 5)
+#: Newton (CasADi ``rootfinder``) tolerances on the residual and on the step, as tight as
+#: scipy's ``least_squares(xtol=ftol=gtol=1e-15)`` that it replaced (issue 21: scipy.optimize
+#: alone took 0.55 s of ``twistwalk optimize``'s start-up).
+_IK_NEWTON = {"abstol": 1e-15, "abstolStep": 1e-15, "max_iter": 50, "error_on_fail": False}
+
+
+class _PostureResidual(cs.Callback):
+    """The 4 residuals of :func:`double_support_posture`, evaluated by Pinocchio, as a Function.
+
+    ``evaluate(x) -> (r, J)`` gives the residuals and their exact Jacobian (from
+    Pinocchio's frame Jacobian); with ``jacobian=True`` the Function is that Jacobian
+    (inputs x and the nominal r, CasADi's signature), else the residual, whose
+    Jacobian CasADi takes from its twin.
+    """
+
+    def __init__(self, evaluate, jacobian: bool = False) -> None:
+        cs.Callback.__init__(self)
+        self.evaluate, self.jacobian = evaluate, jacobian
+        self._twin: _PostureResidual | None = None  # kept alive while CasADi uses it
+        self.construct("posture_jacobian" if jacobian else "posture_residual", {})
+
+    def get_n_in(self) -> int:
+        return 2 if self.jacobian else 1
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_sparsity_in(self, i: int) -> cs.Sparsity:
+        return cs.Sparsity.dense(4, 1)
+
+    def get_sparsity_out(self, i: int) -> cs.Sparsity:
+        return cs.Sparsity.dense(4, 4 if self.jacobian else 1)
+
+    def eval(self, arg):
+        return [self.evaluate(np.asarray(arg[0], dtype=float).ravel())[int(self.jacobian)]]
+
+    def has_jacobian(self) -> bool:
+        return not self.jacobian
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._twin = _PostureResidual(self.evaluate, jacobian=True)
+        return self._twin
+
+
+def _closest_posture(evaluate, x0: np.ndarray) -> np.ndarray:
+    """Least-squares unknowns when Newton finds no root: scipy's trust-region reflective.
+
+    Imported here, off the path of a reachable posture (scipy.optimize costs 0.55 s
+    of start-up). CasADi's IPOPT with the Gauss-Newton Hessian was tried and rejected:
+    the least-squares posture of an unreachable step has a singular Jacobian (legs
+    stretched), where it stopped short of scipy's minimum (cost up to 1.04x) and once
+    on another branch (cost 5.4 against 0.005, straight legs, 1.7 m step).
+    """
+    from scipy.optimize import least_squares
+
+    sol = least_squares(lambda x: evaluate(x)[0], x0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    return sol.x
+
+
 def double_support_posture(
     biped,
     step_length_m: float,
@@ -105,7 +166,10 @@ def double_support_posture(
 
     Solves the inverse kinematics for the stance ankle, stance hip, swing hip and
     swing ankle angles given the torso pitch and the two knee flexions (both
-    positive for a human-like bend: stance q2 = -flex, swing q5 = +flex).
+    positive for a human-like bend: stance q2 = -flex, swing q5 = +flex): Newton's
+    method (CasADi's ``rootfinder``) on the four residuals evaluated by Pinocchio,
+    with their exact Jacobian; when it finds no root, the least-squares posture
+    (scipy's ``least_squares``, imported only then).
 
     Parameters
     ----------
@@ -135,17 +199,29 @@ def double_support_posture(
     def full(x: np.ndarray) -> np.ndarray:
         return np.array([x[0], -stance_knee_flex_rad, x[1], x[2], swing_knee_flex_rad, x[3]])
 
-    def residual(x: np.ndarray) -> np.ndarray:
+    def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q = full(x)
-        ankle = biped.stance_kinematics(q, None, stance)["swing_ankle"].position_m
-        return np.array(
-            [ankle[0] - step_length_m, ankle[1] - depth, q.sum(), q[0] + q[1] + q[2] - torso_rad]
+        ankle = biped.stance_kinematics(q, None, stance)["swing_ankle"]
+        r = np.array(
+            [
+                ankle.position_m[0] - step_length_m,
+                ankle.position_m[1] - depth,
+                q.sum(),
+                q[0] + q[1] + q[2] - torso_rad,
+            ]
         )
+        J = np.vstack([ankle.jacobian[:, _IK_UNKNOWNS], np.ones(4), [1.0, 1.0, 0.0, 0.0]])
+        return r, J
 
     half = float(np.arcsin(np.clip(step_length_m / 1.6, -1.0, 1.0)))
     x0 = np.array([half, torso_rad - half + stance_knee_flex_rad, -half, half])
-    sol = least_squares(residual, x0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
-    err = float(np.max(np.abs(residual(sol.x))))
+    residual = _PostureResidual(evaluate)
+    newton = cs.rootfinder("posture", "newton", residual, _IK_NEWTON)
+    x = np.asarray(newton(x0), dtype=float).ravel()
+    err = float(np.max(np.abs(evaluate(x)[0])))
+    if not (newton.stats()["success"] and err <= 1e-9):
+        x = _closest_posture(evaluate, x0)
+        err = float(np.max(np.abs(evaluate(x)[0])))
     if strict and err > 1e-9:
         raise InfeasibleGaitError(
             f"no double-support posture with step_length_m={step_length_m} "
@@ -154,7 +230,7 @@ def double_support_posture(
             status="inverse kinematics failed",
             violated="landing (foot placement)",
         )
-    return full(sol.x)
+    return full(x)
 
 
 def initial_guess(biped, options, kind: str = "default") -> InitialGuess:
