@@ -1,12 +1,14 @@
-"""``twistwalk optimize`` imports what it needs: no numba (issue 21, point 3).
+"""``twistwalk optimize`` imports what it needs: no numba, no scipy (issue 21, point 3).
 
 The command solves the gait with CasADi/IPOPT and verifies it with Pinocchio
 (:meth:`twistwalk.gaitopt.Reference.verify`, which stays): neither needs the
 numba kernels of the simulator and the controller, so neither ``import
 twistwalk`` nor the optimize path may load numba (about 0.5 s), nor the
 closed-loop packages that import it (``twistwalk.pipeline``, ``twistwalk.control``,
-``twistwalk.sim``). Each check runs in a fresh interpreter: this test process
-has imported them all already.
+``twistwalk.sim``), nor scipy (``scipy.optimize`` alone took 0.55 s; the initial
+guess's inverse kinematics is CasADi's Newton rootfinder, scipy's least squares
+only the fallback of an unreachable posture). Each check runs in a fresh
+interpreter: this test process has imported them all already.
 """
 
 import json
@@ -20,7 +22,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: What the optimize path must not load.
-HEAVY = ("numba", "twistwalk.pipeline", "twistwalk.control", "twistwalk.sim")
+HEAVY = ("numba", "scipy", "twistwalk.pipeline", "twistwalk.control", "twistwalk.sim")
 
 
 def _run(code: str, tmp_path: Path) -> dict:
@@ -49,12 +51,13 @@ def test_import_twistwalk_and_the_cli_load_no_numba(tmp_path):
     assert not any(loaded.values()), loaded
 
 
-def test_the_optimize_path_loads_no_numba(tmp_path):
+def test_the_optimize_path_loads_no_numba_nor_scipy(tmp_path):
     """Everything ``optimize`` imports, its verification (Pinocchio) and output included.
 
     The command's own module and flags, then what it runs: the options, the
-    problem and its guess, the bundled reference verified against the Pinocchio
-    model, described and saved (no solve: the next test runs the whole command).
+    problem and its guess (built: its inverse kinematics runs), the bundled
+    reference verified against the Pinocchio model, described and saved (no
+    solve: the next test runs the whole command).
     """
     code = f"""
 import sys
@@ -64,9 +67,10 @@ from twistwalk.output_paths import check_output_file
 args = build_parser("optimize").parse_args(["optimize", "--out", "ref.npz", "--intervals", "10"])
 options = _optimize_options(args)
 check_output_file("ref.npz")
-from twistwalk.gaitopt import GaitProblem, load_default_reference
+from twistwalk.gaitopt import GaitProblem, initial_guess, load_default_reference
 from twistwalk.model import load_biped
 biped = load_biped()
+initial_guess(biped, options, "default")
 ref = load_default_reference()
 assert ref.verify(biped).passed()
 ref.describe(biped)
@@ -79,7 +83,7 @@ assert "twistwalk.cli.simulate" not in sys.modules
 
 
 @pytest.mark.slow
-def test_the_whole_optimize_command_loads_no_numba(tmp_path):
+def test_the_whole_optimize_command_loads_no_numba_nor_scipy(tmp_path):
     code = f"""
 import sys
 from twistwalk.cli import main

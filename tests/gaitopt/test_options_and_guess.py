@@ -1,3 +1,5 @@
+import importlib
+
 import numpy as np
 import pytest
 
@@ -59,6 +61,58 @@ def test_double_support_posture_has_both_feet_flat_a_step_apart(biped):
         InfeasibleGaitError, match="no double-support posture with step_length_m=2.0"
     ):
         double_support_posture(biped, 2.0)
+
+
+def _posture_residual(biped, q, step_length_m, torso_rad, stance="left"):
+    ankle = biped.stance_kinematics(q, None, stance)["swing_ankle"].position_m
+    return np.array(
+        [
+            ankle[0] - step_length_m,
+            ankle[1] - biped.sole_depth_m,
+            q.sum(),
+            q[0] + q[1] + q[2] - torso_rad,
+        ]
+    )
+
+
+@pytest.mark.parametrize(
+    ("step_m", "torso_rad", "stance_flex", "swing_flex", "stance"),
+    [
+        (0.265, 0.0, 0.2, 0.2, "left"),  # the default guess's landing posture
+        (0.265, 0.0, 0.0, 0.0, "right"),  # straight
+        (0.265, 0.0, 1.4, 1.4, "left"),  # crouched
+        (0.6, -0.1, 0.3, 0.1, "left"),
+        (0.05, 0.15, 0.1, 0.4, "right"),
+    ],
+)
+def test_a_reachable_posture_is_newtons_root_without_the_least_squares_fallback(
+    biped, monkeypatch, step_m, torso_rad, stance_flex, swing_flex, stance
+):
+    """CasADi's Newton (exact Pinocchio Jacobian) converges alone, to round-off.
+
+    The scipy fallback is disabled: a wrong Jacobian or tolerance would otherwise be
+    hidden by it (same answer, 0.55 s more start-up).
+    """
+    module = importlib.import_module("twistwalk.gaitopt.initial_guess")
+
+    def no_fallback(*args):
+        raise AssertionError("Newton found no root: the least-squares fallback ran")
+
+    monkeypatch.setattr(module, "_closest_posture", no_fallback)
+    q = double_support_posture(biped, step_m, torso_rad, stance_flex, swing_flex, stance)
+    assert (q[1], q[4]) == (-stance_flex, swing_flex)
+    r = _posture_residual(biped, q, step_m, torso_rad, stance)
+    assert np.max(np.abs(r)) < 1e-15
+
+
+def test_an_unreachable_step_gives_the_least_squares_posture_when_not_strict(biped):
+    q = double_support_posture(biped, 1.7, strict=False)
+    r = _posture_residual(biped, q, 1.7, 0.0)
+    J = biped.stance_kinematics(q)["swing_ankle"].jacobian[:, [0, 2, 3, 5]]
+    J = np.vstack([J, np.ones(4), [1.0, 1.0, 0.0, 0.0]])
+    assert np.max(np.abs(r)) > 1e-3  # no exact posture
+    assert np.max(np.abs(J.T @ r)) < 1e-6  # a least-squares stationary point
+    assert np.all(np.abs(q) < np.pi)  # the branch of the start, legs stretched forward
 
 
 @pytest.mark.parametrize("kind", ["default", "straight", "crouched"])
