@@ -237,6 +237,24 @@ def test_an_infeasible_request_names_one_of_the_problems_groups(biped):
     assert ref.report.success
 
 
+def test_a_feasible_problem_stopped_at_its_iteration_limit_is_not_diagnosed(biped):
+    """The elastic problem of a feasible request names no group, whatever the start's last bits.
+
+    With one monotone-barrier solve the answer depended on them (issue 21): from the
+    default guess of main's scipy IK 'none', from the CasADi IK's (1e-15 away) torque
+    limits by 2250 N m, from starts 1e-15 off it a negligible toe impulse or 'none'.
+    """
+    from twistwalk.gaitopt import GaitOptions, GaitProblem, initial_guess
+
+    problem = GaitProblem(GaitOptions(max_iterations=3), biped)
+    g = initial_guess(biped, problem.options.replace(intervals=10))
+    x = np.hstack([g.q, g.v, g.a]).ravel()
+    noise = np.random.default_rng(2).uniform(-1e-15, 1e-15, x.shape)
+    for start in (None, x + noise):
+        group, detail = problem.diagnose(start)
+        assert group == "none", detail
+
+
 # --------------------------------------------------------------------------- block functions
 def _random_point(form, seed=0):
     return np.random.default_rng(seed).normal(scale=0.3, size=form.nx)

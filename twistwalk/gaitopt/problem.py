@@ -124,6 +124,23 @@ _ELASTIC_INTERVALS = 10
 #: A hard-group residual at or below this (rad, rad/s, m) counts as satisfied in the diagnosis.
 _HARD_RESIDUAL_TOL = 1e-6
 
+#: A relaxation at or below this fraction of its group's physical scale names no group: the
+#: elastic cost's 1e-6 objective term makes the penalty inexact by that much. On the feasible
+#: default problem the elastic optimum relaxes the toe impulse by 4e-7 to 3e-5 N s (scale
+#: 9.6 N s), which was named as the problem's fault (issue 21).
+_NEGLIGIBLE_RELAXATION = 1e-4
+
+#: IPOPT options of the elastic problem's two solves (the converged one of lower elastic cost
+#: is the diagnosis; if neither converges, the first). The elastic problem is not convex and
+#: its local optima depend on the barrier strategy and on the start's last bits: measured on
+#: the feasible default problem stopped at 3 iterations, from the default guess and 11 starts
+#: 1e-15 off it, the monotone barrier (IPOPT's default) took 280-500 iterations and ended
+#: anywhere (a negligible toe impulse, 'none' at Solved_To_Acceptable_Level, torque limits by
+#: 2250 N m); the adaptive one took 70-150 and ended with a negligible relaxation (10 of 12)
+#: or at an acceptable point that violates no hard group (2). Neither is always the better
+#: optimum (elastic cost 30 vs 851 at 3 m/s, 625 vs 11 with a 0.9 m hip bound).
+_ELASTIC_IPOPT = ({}, {"mu_strategy": "adaptive"})
+
 #: Block functions compiled to C (when a compiler is found): the point's derivatives. Its
 #: values stay SX, so that CasADi can differentiate f and g (nlpsol requires it).
 _COMPILED_KINDS = ("jac", "grad", "hess")
@@ -514,6 +531,19 @@ class GaitProblem:
         return out
 
     # ------------------------------------------------------------------ diagnosis
+    def _elastic_solvers(self) -> tuple[_Formulation, tuple[Any, Any]]:
+        """Return the elastic problem on the coarse grid and its two IPOPT solvers (built once)."""
+        if self._elastic is None:
+            coarse = self.options.replace(intervals=min(self.options.intervals, _ELASTIC_INTERVALS))
+            form = _Formulation(coarse, self.biped, elastic=True)
+            functions, _ = form.load_functions({"point": _COMPILED_KINDS})
+            form.elastic_nlp(functions)
+            solvers = tuple(
+                self._nlpsol(form, None, _ELASTIC_MAX_ITER, extra) for extra in _ELASTIC_IPOPT
+            )
+            self._elastic = (form, solvers)
+        return self._elastic
+
     def diagnose(self, x_start: np.ndarray | None = None) -> tuple[str, str]:
         """Name the constraint group most likely at fault when the problem has no solution.
 
@@ -523,7 +553,10 @@ class GaitProblem:
         independent of where IPOPT stopped): every inequality group is relaxed
         by non-negative slacks whose sum, divided by the group's physical scale
         (torque limit, body weight, 0.01 m of clearance, ...), is minimised,
-        with the dynamics, landing placement and periodicity kept exact.
+        with the dynamics, landing placement and periodicity kept exact. Solved
+        twice, with IPOPT's monotone and adaptive barriers (``_ELASTIC_IPOPT``):
+        the converged solve of lower elastic cost counts. A relaxation below
+        ``_NEGLIGIBLE_RELAXATION`` of its group's scale names no group.
 
         Returns
         -------
@@ -533,24 +566,22 @@ class GaitProblem:
         detail : str
             A short explanation with the numbers.
         """
-        coarse = self.options.replace(intervals=min(self.options.intervals, _ELASTIC_INTERVALS))
-        if self._elastic is None:
-            form = _Formulation(coarse, self.biped, elastic=True)
-            functions, _ = form.load_functions({"point": _COMPILED_KINDS})
-            form.elastic_nlp(functions)
-            self._elastic = (form, self._nlpsol(form, None, _ELASTIC_MAX_ITER))
-        form, solver = self._elastic
+        form, solvers = self._elastic_solvers()
         if x_start is None:
-            g = initial_guess(self.biped, coarse)
+            g = initial_guess(self.biped, form.options)
             x_start = np.hstack([g.q, g.v, g.a]).ravel()
         x_gait = np.asarray(x_start, float)[: form.nx_gait]
         # start the slacks at the violations of the start point: a feasible start
         e = np.asarray(form.soft_fn(x_gait)).ravel()
         s0 = np.maximum(np.maximum(form.soft_lo - e, e - form.soft_hi), 0.0)
         x0 = np.concatenate([x_gait, s0])
-        sol = solver(x0=x0, lbx=form.lbx, ubx=form.ubx, lbg=form.lbg, ubg=form.ubg)
-        status = str(solver.stats().get("return_status", "unknown"))
-        x = np.asarray(sol["x"]).ravel()
+        runs = []  # (status, elastic cost, x) of each barrier strategy, monotone first
+        for solver in solvers:
+            sol = solver(x0=x0, lbx=form.lbx, ubx=form.ubx, lbg=form.lbg, ubg=form.ubg)
+            status = str(solver.stats().get("return_status", "unknown"))
+            runs.append((status, float(sol["f"]), np.asarray(sol["x"]).ravel()))
+        done = [r for r in runs if r[0] == "Solve_Succeeded"]
+        status, _, x = min(done, key=lambda r: r[1]) if done else runs[0]
         if status != "Solve_Succeeded":
             hard = self._violations(form, x)
             name, value = max(
@@ -577,6 +608,11 @@ class GaitProblem:
                 best = (name, value, value / scale)
         if not best[0]:
             return "none", "the elastic problem needs no relaxation; try another initial guess"
+        if best[2] <= _NEGLIGIBLE_RELAXATION:
+            return "none", (
+                f"the elastic problem needs no relaxation beyond {best[2]:.2g} of a group's "
+                f"scale ({best[0]}); try another initial guess"
+            )
         unit = _GROUP_UNITS.get(best[0], "")
         return best[0], f"the closest feasible motion exceeds it by {best[1]:.3g} {unit}".rstrip()
 
