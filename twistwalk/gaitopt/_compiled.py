@@ -396,7 +396,10 @@ def _load(
     out: dict[str, dict[str, cs.Function]] = {}
     for fam, info in manifest["families"].items():
         val = cs.Function.load(str(entry / info["val"]["file"]))
-        out[fam] = derive_from(val) if info["derived"] else {"val": val}
+        # derive only what is not loaded compiled (the point's jac, grad and hess all are:
+        # deriving them anyway took 0.06 s of a warm `twistwalk optimize`)
+        derive = info["derived"] and not set(KINDS[1:]) <= set(compiled.get(fam, ()))
+        out[fam] = derive_from(val) if derive else {"val": val}
         for kind in compiled.get(fam, ()):
             lib = info[kind]
             out[fam][kind] = cs.external(lib["function"], str(entry / lib["file"]))
