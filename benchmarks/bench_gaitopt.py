@@ -1,7 +1,7 @@
 """Gait optimisation benchmark: the whole ``twistwalk optimize`` process next to Drake's.
 
 Run: python benchmarks/bench_gaitopt.py [--quick | --whole-only] [--repeats K] [--json FILE]
-[--drake-python PY | --no-drake | --collocation-only]
+[--drake-python PY | --no-drake | --collocation-only] [--against DIR]
 
 * **whole process**, start to file written: ``twistwalk optimize --intervals N``
   as a subprocess (``python -m twistwalk.cli``), N = 20 and 40, with a cold cache
@@ -9,6 +9,9 @@ Run: python benchmarks/bench_gaitopt.py [--quick | --whole-only] [--repeats K] [
   compilation built from scratch) and a warm one (median of ``--repeats``, 3 by
   default, with the spread of the warm runs), with the build/solve split the
   command reports and its CPU time;
+* ``--against DIR``: the same warm whole process of another checkout (e.g. main's
+  worktree), interleaved run by run with this one's, best and median of each and
+  their ratio: on a shared machine the only fair before/after;
 * **Drake** in the same run: ``benchmarks/drake_gait.py`` (pydrake in a separate
   venv, installed on first use; see that file for what it solves) on the same
   problem from the same initial guess (written to a file by
@@ -63,8 +66,10 @@ def _cpu_children() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def run_optimize(intervals: int, cache: str, extra: tuple[str, ...] = ()) -> dict:
-    """One whole ``twistwalk optimize`` process: wall and CPU time, its JSON summary."""
+def run_optimize(
+    intervals: int, cache: str, extra: tuple[str, ...] = (), repo: Path = REPO
+) -> dict:
+    """One whole ``twistwalk optimize`` process of the checkout ``repo``: wall, CPU, summary."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "gait.npz"
         cmd = [
@@ -80,9 +85,9 @@ def run_optimize(intervals: int, cache: str, extra: tuple[str, ...] = ()) -> dic
             "--quiet",
             *extra,
         ]
-        env = {**os.environ, "PYTHONPATH": str(REPO), _compiled.CACHE_ENV: cache}
+        env = {**os.environ, "PYTHONPATH": str(repo), _compiled.CACHE_ENV: cache}
         c0, t0 = _cpu_children(), time.perf_counter()
-        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=REPO)
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=repo)
         wall, cpu = time.perf_counter() - t0, _cpu_children() - c0
         row = {
             "intervals": intervals,
@@ -127,6 +132,50 @@ def whole_process(sizes, repeats: int) -> dict:
                 f"file {'written' if r['written'] else 'MISSING'}"
                 + (spread if label == "warm" else "")
             )
+    return out
+
+
+def against(sizes, repeats: int, other: Path) -> dict:
+    """Warm whole processes of this checkout and of ``other``, interleaved (same load).
+
+    Each checkout has its own warm cache (one cold run first, not counted); the
+    rounds alternate the two, so that a change of the machine's load hits both.
+    Printed: best and median wall and CPU time of each, and their ratio.
+    """
+    out = {}
+    for n in sizes:
+        with tempfile.TemporaryDirectory() as mine, tempfile.TemporaryDirectory() as theirs:
+            caches = {"this": (REPO, mine), "other": (other, theirs)}
+            for repo, cache in caches.values():
+                run_optimize(n, cache, repo=repo)
+            rows = {k: [] for k in caches}
+            for _ in range(repeats):
+                for k, (repo, cache) in caches.items():
+                    rows[k].append(run_optimize(n, cache, repo=repo))
+        out[n] = {}
+        for k, runs in rows.items():
+            walls = sorted(r["wall_s"] for r in runs)
+            cpus = sorted(r["cpu_s"] for r in runs)
+            out[n][k] = {
+                "best_wall_s": walls[0],
+                "median_wall_s": walls[len(walls) // 2],
+                "best_cpu_s": cpus[0],
+                "cost": runs[0].get("cost"),
+                "iterations": runs[0].get("iterations"),
+                "all_ok": all(r.get("verify_passed") for r in runs),
+            }
+        t, o = out[n]["this"], out[n]["other"]
+        for label, r in (("this checkout", t), (f"{other}", o)):
+            print(
+                f"  {n:3d} intervals, {label}: best {r['best_wall_s']:.2f} s wall "
+                f"(median {r['median_wall_s']:.2f}), best {r['best_cpu_s']:.2f} s CPU, "
+                f"{r['iterations']} it, J = {r['cost']:.9f}, "
+                f"verify {'ok' if r['all_ok'] else 'FAILED'} ({repeats} runs)"
+            )
+        print(
+            f"      this / other: {t['best_wall_s'] / o['best_wall_s']:.2f}x wall, "
+            f"{t['best_cpu_s'] / o['best_cpu_s']:.2f}x CPU (best of {repeats}, interleaved)"
+        )
     return out
 
 
@@ -474,6 +523,13 @@ def main():
     )
     parser.add_argument("--no-drake", action="store_true", help="use issue 14's Drake figures")
     parser.add_argument(
+        "--against",
+        default=None,
+        metavar="DIR",
+        help="also time another checkout's whole process, interleaved with this one's "
+        "(e.g. main's worktree: the same load for both)",
+    )
+    parser.add_argument(
         "--collocation-only",
         action="store_true",
         help="of the Drake peers, only DirectCollocation (drake_gait.py stops at its "
@@ -498,6 +554,9 @@ def main():
     print("\nwhole `twistwalk optimize` process (start to file written)")
     repeats = args.repeats or (1 if args.quick else 3)
     out["whole_process"] = whole_process(sizes, repeats)
+    if args.against:
+        print(f"\nwarm whole process against {args.against}, interleaved")
+        out["against"] = against(sizes, max(repeats, 3), Path(args.against).resolve())
     if args.no_drake:
         out["drake"] = {n: {"source": "issue 14 (not this run)", **ISSUE_DRAKE_S[n]} for n in sizes}
     elif args.collocation_only:

@@ -83,7 +83,10 @@ periodicity, impact conditions), in the order of the rows of g:
   slacks, penalised in proportion to the group's physical scale, dynamics,
   landing placement and periodicity kept hard — and names the group that
   needs the largest relaxation: the "likely violated constraint group" of the
-  error message.
+  error message. It is solved with IPOPT's monotone and adaptive barriers (the
+  converged one of lower elastic cost counts), and a relaxation below 1e-4 of
+  its group's scale names no group: with one solve, the diagnosis of a feasible
+  request stopped at its iteration limit depended on the start's last bits.
 """
 
 from __future__ import annotations
