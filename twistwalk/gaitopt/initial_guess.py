@@ -153,6 +153,31 @@ def _closest_posture(evaluate, x0: np.ndarray) -> np.ndarray:
     return sol.x
 
 
+def _posture_equations(biped, step_length_m, torso_rad, flex_rad, stance):
+    """``full(x)``: the six coordinates of the unknowns; ``evaluate(x) -> (r, ∂r/∂x)``."""
+    depth = biped.sole_depth_m
+    stance_flex, swing_flex = flex_rad
+
+    def full(x: np.ndarray) -> np.ndarray:
+        return np.array([x[0], -stance_flex, x[1], x[2], swing_flex, x[3]])
+
+    def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = full(x)
+        ankle = biped.stance_kinematics(q, None, stance)["swing_ankle"]
+        r = np.array(
+            [
+                ankle.position_m[0] - step_length_m,
+                ankle.position_m[1] - depth,
+                q.sum(),
+                q[0] + q[1] + q[2] - torso_rad,
+            ]
+        )
+        J = np.vstack([ankle.jacobian[:, _IK_UNKNOWNS], np.ones(4), [1.0, 1.0, 0.0, 0.0]])
+        return r, J
+
+    return full, evaluate
+
+
 def double_support_posture(
     biped,
     step_length_m: float,
@@ -194,25 +219,8 @@ def double_support_posture(
     """
     if not np.isfinite(step_length_m):
         raise ParameterError(f"step_length_m={step_length_m!r} must be finite")
-    depth = biped.sole_depth_m
-
-    def full(x: np.ndarray) -> np.ndarray:
-        return np.array([x[0], -stance_knee_flex_rad, x[1], x[2], swing_knee_flex_rad, x[3]])
-
-    def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q = full(x)
-        ankle = biped.stance_kinematics(q, None, stance)["swing_ankle"]
-        r = np.array(
-            [
-                ankle.position_m[0] - step_length_m,
-                ankle.position_m[1] - depth,
-                q.sum(),
-                q[0] + q[1] + q[2] - torso_rad,
-            ]
-        )
-        J = np.vstack([ankle.jacobian[:, _IK_UNKNOWNS], np.ones(4), [1.0, 1.0, 0.0, 0.0]])
-        return r, J
-
+    flex = (stance_knee_flex_rad, swing_knee_flex_rad)
+    full, evaluate = _posture_equations(biped, step_length_m, torso_rad, flex, stance)
     half = float(np.arcsin(np.clip(step_length_m / 1.6, -1.0, 1.0)))
     x0 = np.array([half, torso_rad - half + stance_knee_flex_rad, -half, half])
     residual = _PostureResidual(evaluate)
