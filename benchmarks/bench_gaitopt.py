@@ -160,8 +160,8 @@ def against(sizes, repeats: int, other: Path) -> dict:
                 "best_wall_s": walls[0],
                 "median_wall_s": walls[len(walls) // 2],
                 "best_cpu_s": cpus[0],
-                "cost": runs[0].get("cost"),
-                "iterations": runs[0].get("iterations"),
+                "cost": runs[0].get("cost", float("nan")),
+                "iterations": runs[0].get("iterations", "-"),
                 "all_ok": all(r.get("verify_passed") for r in runs),
             }
         t, o = out[n]["this"], out[n]["other"]
