@@ -11,7 +11,7 @@ import twistwalk.sim as sim_pkg
 from twistwalk.errors import ModelError, ParameterError, SimulationError
 from twistwalk.model import CONTACT_FRAMES, load_biped
 from twistwalk.sim import ContactMode, FallDetector, SimOptions, Simulator
-from twistwalk.sim._kernels.layout import NV, SimData, SimModel
+from twistwalk.sim._kernels.layout import DYN_WORK_ROWS, NV, SimData, SimModel
 from twistwalk.sim._kernels.linalg import back_substitute, cho_solve, cholesky
 from twistwalk.sim._kernels.modes import (
     SEPARATE,
@@ -116,6 +116,11 @@ def test_result_metadata_comes_from_options(biped):
         "urdf_path": str(biped.urdf_path),
         "external_forces": [],
         "fall_detector": sim.options.fall_detector_metadata(),
+        "loop": {
+            "path": "per-step",
+            "reason": "the controller is a NoneType, not a CompiledWalkingController",
+            "python_steps": 2,
+        },
     }
     assert res.metadata == expected
     assert res.metadata["gap_correction"] == 0.1
@@ -158,9 +163,9 @@ def test_sim_model_and_data_layout(biped):
     assert model.parent.tolist()[:3] == [-1, 0, 1]
     np.testing.assert_array_equal(model.foot_corners, [[0, 1], [2, 3]])
     assert model.body_mass_kg.sum() == pytest.approx(biped.total_mass_kg, rel=1e-12)
-    data = new_sim_data(model, sim.data.M, sim.data.nle)
+    data = new_sim_data(model)
     assert isinstance(data, SimData)
-    assert np.shares_memory(data.M, sim.data.M)
+    assert data.M.shape == (NV, NV) and data.dyn_work.shape == (DYN_WORK_ROWS, NV)
     assert np.all(data.mode == ContactMode.NONE) and np.all(np.isnan(data.foot_anchor_x))
 
 

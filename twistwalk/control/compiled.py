@@ -355,7 +355,10 @@ class CompiledWalkingController(WalkingController):
             self._w2 = 2.0 * w
 
     def _indices(self, contact: Any) -> np.ndarray:
-        frames = tuple(getattr(contact, "frames", _CORNERS))
+        return self._corner_rows(tuple(getattr(contact, "frames", _CORNERS)))
+
+    def _corner_rows(self, frames: tuple[str, ...]) -> np.ndarray:
+        """Rows of the four foot corners in the contact ``frames`` (-1: not a contact)."""
         if frames != self._frames:
             self._frames = frames
             self._corner_index = np.array(
@@ -381,6 +384,10 @@ class CompiledWalkingController(WalkingController):
         bits = self._call(*args)
         if self._call is controller_call_packed:
             self._call = _entry(controller_call_packed, args)
+        return self._after_call(k, bits, t_s)
+
+    def _after_call(self, k: int, bits: int, t_s: float) -> np.ndarray:
+        """Finish call ``k`` after the kernel returned ``bits``: the QP in Python, the events."""
         if bits & NEEDS_PROJECTION:
             self._project_call(k)
         if bits & IMPACT:
@@ -392,6 +399,41 @@ class CompiledWalkingController(WalkingController):
             self.scuff_times_s.append(float(t_s))
         self._n = k + 1
         return self._st.tau.copy()
+
+    # ------------------------------------------------------------ the simulator's compiled loop
+    def _loop_state(self, frames: tuple[str, ...], n_calls: int) -> tuple:
+        """Return what the simulator's compiled loop needs of the controller for ``n_calls`` calls.
+
+        ``(mf, mi, sf, flags, log, corner rows, index of the next call)``; the log is
+        grown to hold them (:func:`twistwalk.sim._kernels.closed_loop.closed_loop`).
+        """
+        k = self._n
+        size = self._log.shape[0]
+        if k + n_calls + 1 > size:
+            grown = np.zeros((max(k + n_calls + 1, 2 * size), N_COLS))
+            grown[:size] = self._log
+            self._log = grown
+        return (self._mf, self._mi, self._sf, self._flags, self._log,
+                self._corner_rows(frames), k)  # fmt: skip
+
+    def _loop_sync(self, n_calls: int) -> None:
+        """Take over ``n_calls`` calls made by the compiled loop (events from their log rows).
+
+        As :meth:`__call__` would have: impact and scuff times, stance, steps and
+        the impact time of the last landing, the call count.
+        """
+        k = self._n
+        rows = self._log[k : k + n_calls]
+        self.impact_times_s.extend(rows[rows[:, Col.IMPACT_EVENT] != 0.0, Col.TIME].tolist())
+        self.scuff_times_s.extend(rows[rows[:, Col.SCUFF_START] != 0.0, Col.TIME].tolist())
+        self.stance = SIDES[int(self._st.flags[Flag.STANCE])]
+        self.steps = int(self._st.flags[Flag.STEPS])
+        self.t_impact_s = float(self._st.t_impact[0])
+        self._n = k + n_calls
+
+    def _loop_finish(self, bits: int, t_s: float) -> np.ndarray:
+        """Finish the call the compiled loop left to Python (``bits``: NEEDS_PROJECTION)."""
+        return self._after_call(self._n, bits, t_s)
 
     def _project_call(self, k: int) -> None:
         """Solve the projection QP for the kernel's set and command; finish the call.

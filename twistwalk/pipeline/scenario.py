@@ -752,10 +752,14 @@ class _StanceFootCheck:
     """Fall check that knows the stance foot: it ends the run when that foot tips.
 
     It reads neither ``q9`` nor ``v9``: an engine may pass read-only views
-    (``state_views_ok``) instead of copies.
+    (``state_views_ok``) instead of copies. ``stance_foot_tip_rad`` (with ``ctl``)
+    tells the own engine's compiled loop that this is the standard check, which it
+    evaluates in compiled code up to the threshold's neighbourhood and then leaves to
+    this object (the same verdict and message).
     """
 
     state_views_ok = True
+    stance_foot_tip_rad = STANCE_FOOT_TIP_RAD
 
     def __init__(self, controller: WalkingController) -> None:
         self.ctl = controller

@@ -38,8 +38,11 @@ class _Progress:
 
     Not a terminal (a file, a pipe): one plain line per tenth of the run, no
     carriage returns. :meth:`close` ends the bar (with the time of a fall) so
-    that the next message starts on its own line.
+    that the next message starts on its own line. It acts every
+    :attr:`every_n_steps` steps only (the own engine's compiled loop calls it there).
     """
+
+    every_n_steps = 50
 
     def __init__(self, total_s: float, stream: Any) -> None:
         self.total_s, self.stream = total_s, stream
@@ -56,7 +59,7 @@ class _Progress:
             )  # fmt: skip
 
     def __call__(self, step: int, t_s: float, q9: np.ndarray, v9: np.ndarray) -> None:
-        if step % 50:
+        if step % self.every_n_steps:
             return
         if self.bar is not None:
             self.bar.update(round(t_s - self.last, 6))

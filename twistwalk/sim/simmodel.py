@@ -15,7 +15,7 @@ import pinocchio as pin
 from twistwalk.errors import ModelError, SimulationError
 from twistwalk.model.conventions import CONTACT_FRAMES, SIDES
 from twistwalk.sim._kernels.kinematics import joint_frames, point_kinematics
-from twistwalk.sim._kernels.layout import N_STATS, NV, SimData, SimModel
+from twistwalk.sim._kernels.layout import DYN_WORK_ROWS, N_STATS, NV, SimData, SimModel
 from twistwalk.sim._kernels.modes import NONE
 from twistwalk.sim._kernels.stages import problem_size
 from twistwalk.sim.options import SimOptions
@@ -120,19 +120,19 @@ def build_sim_model(mdl: pin.Model, options: SimOptions) -> SimModel:
     )
 
 
-def new_sim_data(model: SimModel, M: np.ndarray, nle: np.ndarray) -> SimData:
-    """Fresh state of one run; ``M`` and ``nle`` are Pinocchio's data views."""
+def new_sim_data(model: SimModel) -> SimData:
+    """Fresh state of one run (``M`` and ``nle`` filled by the loop at every state)."""
     m = model.contact_col.shape[0]
     return SimData(
         q=np.zeros(NV), v=np.zeros(NV), force=np.zeros(NV), external_force=np.zeros(NV),
         v_free=np.zeros(NV), tmp=np.zeros(NV), frame_x=np.zeros(NV), frame_z=np.zeros(NV),
-        frame_pitch=np.zeros(NV), M=M, nle=nle, chol_L=np.zeros((NV, NV)),
+        frame_pitch=np.zeros(NV), M=np.zeros((NV, NV)), nle=np.zeros(NV), chol_L=np.zeros((NV, NV)),
         chol_inv_diag=np.zeros(NV), impulse=np.zeros((m, 2)), position=np.zeros((m, 2)),
         velocity=np.zeros((m, 2)), gap=np.zeros(m), jacobian=np.zeros((2 * m, NV)),
         active=np.zeros(m, dtype=np.int64), mode=np.full(m, NONE, dtype=np.int64),
         candidates=np.zeros(m, dtype=np.int64), work=np.zeros(problem_size(m)),
         foot_anchor_x=np.full(2, np.nan), foot_pitch=np.zeros(2), foot_slip=np.zeros(2),
-        stats=np.zeros(N_STATS),
+        stats=np.zeros(N_STATS), dyn_work=np.zeros((DYN_WORK_ROWS, NV)),
     )  # fmt: skip
 
 
@@ -149,7 +149,7 @@ def check_kinematics(
     rng = np.random.default_rng(12345)
     q = rng.uniform(-0.6, 0.6, NV)
     v = rng.uniform(-2.0, 2.0, NV)
-    d = new_sim_data(model, np.zeros((NV, NV)), np.zeros(NV))
+    d = new_sim_data(model)
     pe = joint_frames(q, model, d.frame_x, d.frame_z, d.frame_pitch)
     point_kinematics(v, model, d.frame_x, d.frame_z, d.frame_pitch, d.position, d.velocity,
                      d.gap, d.jacobian)  # fmt: skip

@@ -117,11 +117,12 @@ import numpy as np
 import pinocchio as pin
 
 from twistwalk._numba_cache import announce_compile
+from twistwalk.control.compiled import check_chain, planar_chain
 from twistwalk.errors import ParameterError, SimulationError
 from twistwalk.model.biped import Biped
+from twistwalk.sim._kernels.closed_loop import external_force, mass_and_bias
 from twistwalk.sim._kernels.kinematics import joint_frames, point_kinematics
 from twistwalk.sim._kernels.layout import NJ, NV, SimTrace, SolverStat
-from twistwalk.sim._kernels.linalg import symmetrize
 from twistwalk.sim._kernels.modes import STICK
 from twistwalk.sim._kernels.stages import (
     StepStatus,
@@ -131,6 +132,7 @@ from twistwalk.sim._kernels.stages import (
     problem_views,
     step,
 )
+from twistwalk.sim.closed_loop import CompiledLoop as _CompiledLoop
 from twistwalk.sim.contact import solve_contact
 from twistwalk.sim.contact_state import ContactState, _compiled_entry, _readonly
 from twistwalk.sim.events import describe_fall
@@ -238,6 +240,10 @@ class Simulator:
         For other invalid parameters.
     """
 
+    #: Run with the compiled closed loop when it applies (:meth:`run`'s Notes); False: the
+    #: per-step Python path always (the reference the tests compare it with).
+    compiled_loop: bool = True
+
     def __init__(
         self,
         biped: Biped,
@@ -269,11 +275,25 @@ class Simulator:
         g = options.gravity_m_s2
         self.model.gravity.linear = np.array([g[0], 0.0, g[1]])
         self.data = self.model.createData()
-        announce_compile((step, observe_state, joint_frames, point_kinematics))
+        announce_compile((step, observe_state, joint_frames, point_kinematics, mass_and_bias))
         self.sim_model = build_sim_model(self.model, options)
-        self._crba_fills_lower = check_kinematics(
-            self.model, self.data, self.sim_model, options.contact_frames
-        )
+        check_kinematics(self.model, self.data, self.sim_model, options.contact_frames)
+        self._chains: dict[tuple[str, ...], Any] = {}
+        self.chain = self.point_chain(())
+
+    def point_chain(self, frames: tuple[str, ...]) -> Any:
+        """Return the floating model's planar chain with ``frames`` as its points (checked, cached).
+
+        :func:`~twistwalk.control.compiled.planar_chain` of the simulator's model (its
+        gravity), compared with Pinocchio (:func:`~twistwalk.control.compiled.check_chain`:
+        ``M``, ``C v + g``, ``g`` and the points' kinematics) the first time.
+        """
+        chain = self._chains.get(frames)
+        if chain is None:
+            chain = planar_chain(self.model, frames)
+            check_chain(self.model, chain, frames, seed=11)
+            self._chains[frames] = chain
+        return chain
 
     def __getattr__(self, name: str) -> Any:
         """Read the settings as attributes (``sim.dt_s``, ``sim.contact_frames``, ...)."""
@@ -316,7 +336,10 @@ class Simulator:
             Forces on body points, each over its time window.
         on_step : callable or None
             ``on_step(step, t_s, q9, v9)`` after every step (progress reports);
-            ``q9`` and ``v9`` are read-only views of the new state.
+            ``q9`` and ``v9`` are read-only views of the new state. One with an
+            integer attribute ``every_n_steps`` (N) needs only the calls at the
+            multiples of N: the compiled loop (below) returns to Python there;
+            any other ``on_step`` takes the per-step path.
         t0_s : float
             Time of the initial state.
         post_fall_s : float
@@ -332,6 +355,20 @@ class Simulator:
         SimResult
             Everything simulated; if a fall was detected the run ends there, or
             ``post_fall_s`` later (``fell``, ``fall_reason``, ``fall_time_s``).
+            ``metadata["loop"]`` says which loop ran (below).
+
+        Notes
+        -----
+        The compiled closed loop: with a
+        :class:`~twistwalk.control.compiled.CompiledWalkingController`, the PGS
+        solver, no user fall check other than the pipeline's stance-foot check of
+        that controller (``check.stance_foot_tip_rad``), and ``on_step`` as above,
+        the run goes in large chunks through one compiled call
+        (:func:`twistwalk.sim._kernels.closed_loop.closed_loop`); Python takes only
+        the steps with an event (a fall, a non-finite state, an empty feasible set,
+        a failed step) through the per-step path, with the same operations: the two
+        give bit-identical results (``tests/sim/test_closed_loop.py``).
+        ``Simulator.compiled_loop = False`` forces the per-step path.
 
         Raises
         ------
@@ -345,8 +382,15 @@ class Simulator:
             raise ParameterError(f"post_fall_s must be finite and >= 0, got {post_fall_s}")
         run = _Run(self, q9_0, v9_0, duration_s, controller, external_forces, t0_s)
         run.post_steps = int(round(post_fall_s / self.dt_s))
+        fast = _CompiledLoop.plan(run, on_step)
         k = 0
-        while not run.finished(k):
+        while True:
+            if fast is not None:
+                k, ended = fast.advance(k, on_step)
+                if ended:
+                    break
+            if run.finished(k):
+                break
             try:
                 run.step(k)
             except SimulationError:
@@ -354,6 +398,7 @@ class Simulator:
                     raise
                 run.n_done = max(k - 1, run.fall_k)  # post-fall: ends before the failed step
                 break
+            run.python_steps += 1
             if run.fell and k >= run.stop_at:
                 break
             k += 1
@@ -385,9 +430,7 @@ class _Run:
         self.controller = controller
         self.wants_contact = controller is not None and _accepts_four_args(controller)
         self.model = sim.sim_model
-        self.pin_model, self.pin_data = sim.model, sim.data
-        self.symmetrize = not sim._crba_fills_lower
-        self.data = new_sim_data(self.model, sim.data.M, sim.data.nle)
+        self.data = new_sim_data(self.model)
         self.trace = SimTrace.empty(self.n_steps, len(sim.contact_frames))
         self.data.q[:] = q_in
         self.data.v[:] = v_in
@@ -401,12 +444,18 @@ class _Run:
         self.n_done = self.n_steps
         self.post_steps, self.stop_at = 0, self.n_steps
         self.kernel = step if sim.contact_method == "pgs" else None
+        self.dyn = mass_and_bias
+        self.pending_tau: np.ndarray | None = None
+        self.python_steps = 0
+        self.loop_meta: dict[str, Any] = {"path": "per-step", "reason": "not tried"}
 
     def _setup_external(self, external_forces: Sequence[ExternalForce]) -> None:
-        """Check the forces, their frames and weights per step (``ext_w``, ``ext_on``)."""
+        """Check the forces and their frames; weights per step (``ext_w``), forces (``ext_F``).
+
+        ``chain``: the simulator's planar chain with the forces' frames as its points.
+        """
         sim, n = self.sim, self.n_steps
         self.ext = tuple(external_forces)
-        self.ext_ids = []
         for force in self.ext:
             if not isinstance(force, ExternalForce):
                 raise ParameterError(f"external_forces must hold ExternalForce, got {force!r}")
@@ -417,33 +466,32 @@ class _Run:
                     0,
                     self.t0_s,
                 )
-            self.ext_ids.append(sim.model.getFrameId(force.frame))
+        self.chain = sim.point_chain(tuple(force.frame for force in self.ext))
         self.ext_w = np.array([f.weights(self.t0_s, self.h, n) for f in self.ext]).reshape(
             len(self.ext), n
         )
-        self.ext_on = (
-            set(np.flatnonzero(self.ext_w.sum(axis=0) > 0.0).tolist()) if self.ext else set()
-        )
+        self.ext_F = np.array([f.force_world_N for f in self.ext], dtype=float).reshape(-1, 2)
         self.ext_rec = np.zeros((n, len(self.ext), 2))
-        self.ext_active = False
 
     def finished(self, k: int) -> bool:
         """Observe the state before step ``k``; whether the run ends here (user check, end).
 
-        First Pinocchio's ``M`` and ``C v + g`` at the state (into the views
-        that :attr:`SimData.M` and ``nle`` are), and the contact state's step
-        and time.
+        First ``M`` and ``C v + g`` at the state (:func:`mass_and_bias`, into
+        :attr:`SimData.M` and ``nle``), and the contact state's step and time. A step
+        whose controller call the compiled loop made (``pending_tau``) was checked there.
         """
         t = self.t0_s + k * self.h
-        d, pm, pd = self.data, self.pin_model, self.pin_data
-        pin.crba(pm, pd, d.q)
-        pin.nonLinearEffects(pm, pd, d.q, d.v)
-        if self.symmetrize:
-            symmetrize(d.M)
+        d = self.data
+        self.dyn(self.chain, d.q, d.v, d.M, d.nle, d.dyn_work)
+        if self.dyn is mass_and_bias:
+            self.dyn = _compiled_entry(
+                mass_and_bias, (self.chain, d.q, d.v, d.M, d.nle, d.dyn_work)
+            )
         self.contact.step = k
         self.contact.time_s = t
         finite = np.all(np.isfinite(d.q)) and np.all(np.isfinite(d.v))
-        if self.user_check is not None and not self.fell and finite:
+        checked = self.pending_tau is not None
+        if self.user_check is not None and not self.fell and finite and not checked:
             reason = self.user_check(t, d.q.copy(), d.v.copy(), self.contact)
             if reason:
                 observe_state(self.model, d, self.trace, k)
@@ -475,11 +523,19 @@ class _Run:
             self.model = self.model._replace(fall_thresholds=off)
 
     def step(self, k: int) -> None:
-        """Torques, external forces, then the compiled step ``k`` (or the exact-solver step)."""
+        """Torques, external forces, then the compiled step ``k`` (or the exact-solver step).
+
+        The torques are ``pending_tau`` when the compiled loop made the call.
+        """
         t = self.t0_s + k * self.h
-        tau = self._torques(k, t)
-        if self.ext_active or k in self.ext_on:
-            self._external(k)
+        tau = self.pending_tau
+        if tau is None:
+            tau = self._torques(k, t)
+        self.pending_tau = None
+        if self.ext:
+            d = self.data
+            external_force(self.chain, d.v, d.dyn_work, self.ext_w, self.ext_F, k,
+                           d.external_force, self.ext_rec)  # fmt: skip
         if self.kernel is None:
             status, code, value = self._step_exact(tau, k)
         else:
@@ -516,28 +572,6 @@ class _Run:
         ):
             tau = _checked_torques(tau, k, t)
         return tau
-
-    def _external(self, k: int) -> None:
-        """Generalised external force ``sum_j w_j J_j^T F_j`` of step ``k`` (weights ``ext_w``)."""
-        gen = self.data.external_force
-        if k not in self.ext_on:
-            if self.ext_active:
-                gen[:] = 0.0
-                self.ext_active = False
-            return
-        sim = self.sim
-        gen[:] = 0.0
-        for j, (force, fid) in enumerate(zip(self.ext, self.ext_ids, strict=True)):
-            w = float(self.ext_w[j, k])
-            if w <= 0.0:
-                continue
-            J6 = pin.computeFrameJacobian(
-                sim.model, sim.data, self.data.q, fid, pin.LOCAL_WORLD_ALIGNED
-            )
-            F = w * np.asarray(force.force_world_N)
-            gen += J6[0] * F[0] + J6[2] * F[1]
-            self.ext_rec[k, j] = F
-        self.ext_active = True
 
     def _step_exact(self, tau: np.ndarray, k: int) -> tuple[int, int, float]:
         """Observe and assemble compiled, solve with the exact solver, conclude compiled."""
@@ -583,6 +617,7 @@ class _Run:
                 for force in self.ext
             ],
             "fall_detector": opts.fall_detector_metadata(),
+            "loop": {**self.loop_meta, "python_steps": self.python_steps},
         }
         return SimResult(
             dt_s=sim.dt_s,

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["NJ", "NV", "SimData", "SimModel", "SimTrace", "SolverStat"]
+__all__ = ["DYN_WORK_ROWS", "NJ", "NV", "SimData", "SimModel", "SimTrace", "SolverStat"]
 
 #: Velocity dimension of the floating planar model and number of actuated joints.
 NV = 9
@@ -76,10 +76,13 @@ class SimModel(NamedTuple):
 class SimData(NamedTuple):
     """Mutable state and work arrays of one run (written by the kernels).
 
-    ``M`` and ``nle`` are views of Pinocchio's data (filled in Python every
-    step). ``jacobian`` rows ``2i`` / ``2i + 1`` are the normal (z) and
-    tangential (x) rows of contact ``i``. ``work`` holds the candidates'
-    problem ``Y = L^-1 J^T``, ``W``, ``c``, ``p``, ``u``, ``mu`` (see
+    ``M`` and ``nle`` (``C v + g``) are filled at every state by the planar CRBA /
+    RNEA of :func:`twistwalk.sim._kernels.closed_loop.mass_and_bias`, whose
+    scratch is ``dyn_work`` (:data:`DYN_WORK_ROWS` rows: C v, g, the chain's
+    ``sum m J`` (2 rows), its base reaction, the joint frames (8 rows, also read by
+    the external forces' Jacobians), a body Jacobian (3 rows)). ``jacobian`` rows
+    ``2i`` / ``2i + 1`` are the normal (z) and tangential (x) rows of contact ``i``.
+    ``work`` holds the candidates' problem ``Y = L^-1 J^T``, ``W``, ``c``, ``p``, ``u``, ``mu`` (see
     :func:`twistwalk.sim._kernels.stages.problem_views`).
     """
 
@@ -109,6 +112,11 @@ class SimData(NamedTuple):
     foot_pitch: np.ndarray
     foot_slip: np.ndarray
     stats: np.ndarray
+    dyn_work: np.ndarray
+
+
+#: Rows of :attr:`SimData.dyn_work` (each of length NV).
+DYN_WORK_ROWS = 16
 
 
 class SimTrace(NamedTuple):

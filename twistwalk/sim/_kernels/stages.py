@@ -38,6 +38,7 @@ from twistwalk.sim.events import fall_code
 
 __all__ = [
     "StepStatus",
+    "advance",
     "assemble",
     "conclude",
     "conclude_contacts",
@@ -436,3 +437,22 @@ def step(
     integrate(model, d, kc, Y, p)
     conclude_contacts(d, kc, c, p, u)
     return record_step(d, trace, row), 0, 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def advance(model: SimModel, d: SimData, trace: SimTrace, torque: np.ndarray, row: int) -> int:
+    """:func:`step` after :func:`observe_state` found no fall: the same stages, the same operations.
+
+    The compiled closed loop observes the state before the controller is called
+    (to leave the kernel at a fall before the call); the rest of the step is this.
+    """
+    status = free_velocity(model, d, torque)
+    if status != OK:
+        return status
+    kc = find_candidates(model, d)
+    Y, W, c, p, u, muc = problem_views(d.work, kc)
+    delassus(model, d, kc, Y, W, c, p, muc)
+    solve_contacts(model, d, kc, W, c, p, u, muc)
+    integrate(model, d, kc, Y, p)
+    conclude_contacts(d, kc, c, p, u)
+    return record_step(d, trace, row)
