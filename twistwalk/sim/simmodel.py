@@ -121,7 +121,11 @@ def build_sim_model(mdl: pin.Model, options: SimOptions) -> SimModel:
 
 
 def new_sim_data(model: SimModel) -> SimData:
-    """Fresh state of one run (``M`` and ``nle`` filled by the loop at every state)."""
+    """Fresh state of one run (``M`` and ``nle`` filled by the loop at every state).
+
+    The run loop uses :func:`twistwalk.sim._kernels.packed.new_packed_data` (the same
+    record, made of views of two flat buffers).
+    """
     m = model.contact_col.shape[0]
     return SimData(
         q=np.zeros(NV), v=np.zeros(NV), force=np.zeros(NV), external_force=np.zeros(NV),

@@ -122,15 +122,22 @@ from twistwalk.errors import ParameterError, SimulationError
 from twistwalk.model.biped import Biped
 from twistwalk.sim._kernels.closed_loop import external_force, mass_and_bias
 from twistwalk.sim._kernels.kinematics import joint_frames, point_kinematics
-from twistwalk.sim._kernels.layout import NJ, NV, SimTrace, SolverStat
+from twistwalk.sim._kernels.layout import NJ, NV, SolverStat
 from twistwalk.sim._kernels.modes import STICK
+from twistwalk.sim._kernels.packed import (
+    new_packed_data,
+    new_packed_trace,
+    pack_constants,
+    prepare_packed,
+    step_packed,
+    thresholds_view,
+)
 from twistwalk.sim._kernels.stages import (
     StepStatus,
     assemble,
     conclude,
     observe_state,
     problem_views,
-    step,
 )
 from twistwalk.sim.closed_loop import CompiledLoop as _CompiledLoop
 from twistwalk.sim.contact import solve_contact
@@ -139,7 +146,7 @@ from twistwalk.sim.events import describe_fall
 from twistwalk.sim.forces import ExternalForce
 from twistwalk.sim.options import DEFAULT_DT_S, DEFAULT_FRICTION, SimOptions, gravity_vector
 from twistwalk.sim.result import SimResult
-from twistwalk.sim.simmodel import build_sim_model, check_kinematics, new_sim_data
+from twistwalk.sim.simmodel import build_sim_model, check_kinematics
 
 __all__ = [
     "DEFAULT_DT_S",
@@ -275,7 +282,7 @@ class Simulator:
         g = options.gravity_m_s2
         self.model.gravity.linear = np.array([g[0], 0.0, g[1]])
         self.data = self.model.createData()
-        announce_compile((step, observe_state, joint_frames, point_kinematics, mass_and_bias))
+        announce_compile((step_packed, observe_state, joint_frames, point_kinematics))
         self.sim_model = build_sim_model(self.model, options)
         check_kinematics(self.model, self.data, self.sim_model, options.contact_frames)
         self._chains: dict[tuple[str, ...], Any] = {}
@@ -430,10 +437,14 @@ class _Run:
         self.controller = controller
         self.wants_contact = controller is not None and _accepts_four_args(controller)
         self.model = sim.sim_model
-        self.data = new_sim_data(self.model)
-        self.trace = SimTrace.empty(self.n_steps, len(sim.contact_frames))
+        m = len(sim.contact_frames)
+        self.data, self.df, self.di = new_packed_data(m)
+        self.trace, self.ext_rec, self.tf, self.tm = new_packed_trace(self.n_steps, m,
+                                                                      len(self.ext))  # fmt: skip
+        self.mf, self.mi = pack_constants(self.model, self.chain, self.ext_w, self.ext_F)
         self.data.q[:] = q_in
         self.data.v[:] = v_in
+        prepare_packed(self.mf, self.mi, self.df, self.di)  # M, C v + g at the initial state
         self.contact = ContactState(sim, self.data)
         self.q_ro, self.v_ro = _readonly(self.data.q), _readonly(self.data.v)
         det = sim.fall_detector
@@ -443,8 +454,7 @@ class _Run:
         self.fell, self.fall_reason, self.fall_time = False, "", math.nan
         self.n_done = self.n_steps
         self.post_steps, self.stop_at = 0, self.n_steps
-        self.kernel = step if sim.contact_method == "pgs" else None
-        self.dyn = mass_and_bias
+        self.kernel = step_packed if sim.contact_method == "pgs" else None
         self.pending_tau: np.ndarray | None = None
         self.python_steps = 0
         self.loop_meta: dict[str, Any] = {"path": "per-step", "reason": "not tried"}
@@ -471,27 +481,21 @@ class _Run:
             len(self.ext), n
         )
         self.ext_F = np.array([f.force_world_N for f in self.ext], dtype=float).reshape(-1, 2)
-        self.ext_rec = np.zeros((n, len(self.ext), 2))
 
     def finished(self, k: int) -> bool:
         """Observe the state before step ``k``; whether the run ends here (user check, end).
 
-        First ``M`` and ``C v + g`` at the state (:func:`mass_and_bias`, into
-        :attr:`SimData.M` and ``nle``), and the contact state's step and time. A step
-        whose controller call the compiled loop made (``pending_tau``) was checked there.
+        ``M`` and ``C v + g`` at the state (:attr:`SimData.M` and ``nle``) are there
+        already: the step that led to it computed them (:func:`step_packed`). The state
+        is finite: a step that leaves a non-finite one raises. A step whose controller
+        call the compiled loop made (``pending_tau``) was checked there.
         """
         t = self.t0_s + k * self.h
         d = self.data
-        self.dyn(self.chain, d.q, d.v, d.M, d.nle, d.dyn_work)
-        if self.dyn is mass_and_bias:
-            self.dyn = _compiled_entry(
-                mass_and_bias, (self.chain, d.q, d.v, d.M, d.nle, d.dyn_work)
-            )
         self.contact.step = k
         self.contact.time_s = t
-        finite = np.all(np.isfinite(d.q)) and np.all(np.isfinite(d.v))
         checked = self.pending_tau is not None
-        if self.user_check is not None and not self.fell and finite and not checked:
+        if self.user_check is not None and not self.fell and not checked:
             reason = self.user_check(t, d.q.copy(), d.v.copy(), self.contact)
             if reason:
                 observe_state(self.model, d, self.trace, k)
@@ -521,6 +525,7 @@ class _Run:
         if self.post_steps:
             off = np.array([-math.inf, math.inf, math.inf, math.inf])
             self.model = self.model._replace(fall_thresholds=off)
+            thresholds_view(self.mf, self.mi)[:] = off  # the packed constants' copy
 
     def step(self, k: int) -> None:
         """Torques, external forces, then the compiled step ``k`` (or the exact-solver step).
@@ -532,17 +537,14 @@ class _Run:
         if tau is None:
             tau = self._torques(k, t)
         self.pending_tau = None
-        if self.ext:
-            d = self.data
-            external_force(self.chain, d.v, d.dyn_work, self.ext_w, self.ext_F, k,
-                           d.external_force, self.ext_rec)  # fmt: skip
         if self.kernel is None:
             status, code, value = self._step_exact(tau, k)
         else:
-            status, code, value = self.kernel(self.model, self.data, self.trace, tau, k)
-            if k == 0:
+            args = (self.mf, self.mi, self.df, self.di, self.tf, self.tm, tau, k)
+            status, code, value = self.kernel(*args)
+            if self.kernel is step_packed:
                 # later steps skip the dispatcher's type resolution (same types)
-                self.kernel = _compiled_entry(step, (self.model, self.data, self.trace, tau, k))
+                self.kernel = _compiled_entry(step_packed, args)
         if status:
             self._check(status, k, t)
         if code > 0:
@@ -552,7 +554,8 @@ class _Run:
                 if self.kernel is None:
                     status, _, _ = self._step_exact(tau, k)
                 else:
-                    status, _, _ = self.kernel(self.model, self.data, self.trace, tau, k)
+                    status, _, _ = self.kernel(self.mf, self.mi, self.df, self.di, self.tf,
+                                               self.tm, tau, k)  # fmt: skip
                 self._check(status, k, t)
 
     def _torques(self, k: int, t: float) -> np.ndarray:
@@ -574,8 +577,14 @@ class _Run:
         return tau
 
     def _step_exact(self, tau: np.ndarray, k: int) -> tuple[int, int, float]:
-        """Observe and assemble compiled, solve with the exact solver, conclude compiled."""
+        """External forces, observe and assemble compiled, the exact solver, conclude compiled.
+
+        Then ``M`` and ``C v + g`` at the new state (as :func:`step_packed`).
+        """
         d = self.data
+        if self.ext:
+            external_force(self.chain, d.v, d.dyn_work, self.ext_w, self.ext_F, k,
+                           d.external_force, self.ext_rec)  # fmt: skip
         status, code, value, kc = assemble(self.model, d, self.trace, tau, k)
         if status != StepStatus.OK or code > 0:
             return status, code, value
@@ -591,7 +600,10 @@ class _Run:
             )  # fmt: skip
         else:
             stats[:] = (0, 0.0, 0.0, 0.0, 0.0, 1.0, 0)
-        return conclude(self.model, d, self.trace, kc, k), 0, 0.0
+        status = conclude(self.model, d, self.trace, kc, k)
+        if status == StepStatus.OK:
+            mass_and_bias(self.chain, d.q, d.v, d.M, d.nle, d.dyn_work)
+        return status, 0, 0.0
 
     def _check(self, status: int, k: int, t: float) -> None:
         """Raise the :data:`STATUS_MESSAGES` error of a failed compiled stage."""

@@ -25,7 +25,19 @@ from numba import njit
 
 from twistwalk.control._kernels.layout import PlanarChain
 
-__all__ = ["chain_dynamics", "chain_frames", "com_x_state", "point_state"]
+__all__ = ["chain_dynamics", "chain_frames", "com_x_state", "cos_sin", "point_state"]
+
+@njit(cache=True, error_model="numpy", inline="always")
+def cos_sin(th: float) -> tuple[float, float]:
+    """``(cos th, sin th)``, without the library calls at ``th = +-0`` (the same bits).
+
+    The pitch of a planar tree's root columns is exactly zero (a floating base's
+    prismatic columns), and ``cos(+-0) = 1``, ``sin(+-0) = +-0``.
+    """
+    if th == 0.0:
+        return 1.0, th
+    return math.cos(th), math.sin(th)
+
 
 # rows of the frames scratch (8, n): origin x, z, pitch, pitch rate, origin velocity x, z,
 # origin bias acceleration x, z
@@ -47,8 +59,7 @@ def chain_frames(chain: PlanarChain, q: np.ndarray, v: np.ndarray, f: np.ndarray
         else:
             x, z, th, w = f[_X, p], f[_Z, p], f[_TH, p], f[_W, p]
             vx, vz, ax, az = f[_VX, p], f[_VZ, p], f[_AX, p], f[_AZ, p]
-        c = math.cos(th)
-        s = math.sin(th)
+        c, s = cos_sin(th)
         tx = chain.placement_xz[j, 0]
         tz = chain.placement_xz[j, 1]
         kind = chain.kind[j]
@@ -84,9 +95,10 @@ def _jacobian_column(chain: PlanarChain, f: np.ndarray, k: int, px: float, pz: f
         return pz - f[_Z, k], f[_X, k] - px, 1.0
     p = chain.parent[k]
     tp = f[_TH, p] if p >= 0 else 0.0
+    c, s = cos_sin(tp)
     if kind == 0:
-        return math.cos(tp), -math.sin(tp), 0.0
-    return math.sin(tp), math.cos(tp), 0.0
+        return c, -s, 0.0
+    return s, c, 0.0
 
 
 @njit(cache=True, error_model="numpy")

@@ -149,4 +149,5 @@ def closed_loop(
         status = advance(model, d, trace, st.tau, k)
         if status != OK:
             return k, EV_STATUS, status
+    mass_and_bias(chain, d.q, d.v, d.M, d.nle, work)  # at the state Python takes over
     return k_end, EV_END, 0

@@ -6,11 +6,10 @@ is built (:func:`twistwalk.sim.simmodel.check_kinematics`).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
+from twistwalk.control._kernels.dynamics import cos_sin
 from twistwalk.model.feet import point_in_world
 from twistwalk.sim._kernels.layout import SimModel
 
@@ -41,8 +40,7 @@ def joint_frames(
             x, z, th = 0.0, 0.0, 0.0
         else:
             x, z, th = fx[parent], fz[parent], fth[parent]
-        ct = math.cos(th)
-        st = math.sin(th)
+        ct, st = cos_sin(th)
         tx = placement[j, 0]
         tz = placement[j, 1]
         kind = kinds[j]
@@ -103,12 +101,13 @@ def point_kinematics(
             else:
                 parent = parents[j]
                 tp = fth[parent] if parent >= 0 else 0.0
+                c, s = cos_sin(tp)
                 if kind == 0:
-                    jx = math.cos(tp)
-                    jz = -math.sin(tp)
+                    jx = c
+                    jz = -s
                 else:
-                    jx = math.sin(tp)
-                    jz = math.cos(tp)
+                    jx = s
+                    jz = c
             jacobian[2 * i, j] = jz
             jacobian[2 * i + 1, j] = jx
             vx += jx * v[j]
