@@ -118,9 +118,11 @@ def main() -> None:
         print(f"  MuJoCo bare Python loop, same controller, same h:   "
               f"{best['mujoco bare']:8.0f} steps/s (the peer)")  # fmt: skip
         ratio = best["compiled"] / best["mujoco bare"]
-        print(f"target: compiled loop >= {TARGET_RATIO_MUJOCO:g}x MuJoCo's Python loop: "
-              f"{ratio:.2f}x (per repeat median {statistics.median(ratios):.2f}x, "
-              f"{min(ratios):.2f}-{max(ratios):.2f}x) ({_verdict(ratio >= TARGET_RATIO_MUJOCO)})")
+        print(
+            f"target: compiled loop >= {TARGET_RATIO_MUJOCO:g}x MuJoCo's Python loop: "
+            f"{ratio:.2f}x (per repeat median {statistics.median(ratios):.2f}x, "
+            f"{min(ratios):.2f}-{max(ratios):.2f}x) ({_verdict(ratio >= TARGET_RATIO_MUJOCO)})"
+        )
     for label, opts in (
         ("default (implicit + projection), h = 1e-3", ScenarioOptions(law="implicit",
                                                                       contact_feasible=True)),

@@ -8,8 +8,9 @@ legs, feet flat on the ground, tracked by computed-torque feed-forward
 (``M(q)`` and ``C v + g`` from the engine at the measured state) plus joint PD.
 
 * twistwalk: ``Simulator.run`` with a four-argument controller that reads
-  ``M`` and ``C v + g`` from the ``ContactState`` (the simulator's one
-  ``computeAllTerms`` per step), everything recorded (``SimResult``).
+  ``M`` and ``C v + g`` from the ``ContactState`` (the simulator's planar CRBA /
+  RNEA, computed in the step's one compiled call: the per-step path, as for any
+  Python controller), everything recorded (``SimResult``).
 * MuJoCo: ``mj_step1`` (positions, velocities, ``M``, bias), ``mj_fullM``,
   the controller, ``mj_step2`` (its default soft-contact Newton solver,
   Euler integrator); nothing recorded.
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import numpy as np
@@ -158,7 +160,10 @@ def main() -> None:
     print(f"{n} closed-loop steps at h = {h} s (best of {args.repeats}):")
     print(f"  twistwalk Simulator.run (PGS, recorded): {ours_sps:10.0f} steps/s")
     print(f"  MuJoCo {mujoco.__version__} Python loop (step1/step2):  {mj_sps:10.0f} steps/s")
-    print(f"  ratio twistwalk / MuJoCo: {ours_sps / mj_sps:.2f}")
+    ratio = ours_sps / mj_sps
+    verdict = "MET" if ratio >= 1.0 else "NOT MET"
+    load = os.getloadavg()[0]
+    print(f"  ratio twistwalk / MuJoCo: {ratio:.2f} (target >= 1.0: {verdict}; load {load:.1f})")
     print(
         f"  (twistwalk with the controller calling Pinocchio itself: {own_sps:.0f} steps/s, "
         f"ratio {own_sps / mj_sps:.2f})"

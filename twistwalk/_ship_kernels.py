@@ -44,13 +44,16 @@ _USAGE = "usage: python -m twistwalk._ship_kernels {ship,check,warm}"
 
 
 def warm() -> None:
-    """Compile the kernels the default commands use: featured, its comparison, the paper's."""
+    """Compile the kernels the default commands use: featured, its comparison, the paper's.
+
+    In the own engine's compiled closed loop and in its per-step path.
+    """
     import numpy as np
 
     from twistwalk.gaitopt import load_default_reference
     from twistwalk.model import load_biped
     from twistwalk.pipeline import ScenarioOptions, featured_options, run_scenario
-    from twistwalk.sim import solve_contact
+    from twistwalk.sim import Simulator, solve_contact
 
     biped, ref = load_biped(), load_default_reference()
     for opts in (
@@ -61,6 +64,12 @@ def warm() -> None:
         ScenarioOptions(steps=1, law="implicit", contact_feasible=True),
     ):
         run_scenario(biped, ref, opts)
+    saved = Simulator.compiled_loop  # the per-step path (a fall, a Python controller)
+    Simulator.compiled_loop = False
+    try:
+        run_scenario(biped, ref, featured_options(steps=1))
+    finally:
+        Simulator.compiled_loop = saved
     try:  # the second engine's record kernel, when MuJoCo is installed
         import mujoco  # noqa: F401
     except ImportError:

@@ -7,19 +7,20 @@ knee, ankle, right hip, knee, ankle)``; the root is PX.PZ.RY so ``v9 = dq9/dt``
 and ``q9`` integrates linearly). Step ``k``, from ``t_k = t_0 + k h`` to
 ``t_k + h``:
 
-1. Pinocchio, twice: ``crba(q_k)`` (mass matrix ``M``) and
-   ``nonLinearEffects(q_k, v_k)`` (``b = C v + g``) -- 2.2 us together, where
-   ``computeAllTerms`` takes 3.2 us. Everything else is one compiled (numba)
-   call per step (:func:`twistwalk.sim._kernels.stages.step`, whose named
-   stages follow steps 3 to 6 on the
+1. ``M(q_k)`` and ``b = C v + g`` by the planar CRBA / RNEA of the kernels
+   (:func:`twistwalk.sim._kernels.closed_loop.mass_and_bias`, the controller kernels'
+   ``chain_dynamics``, checked against Pinocchio when the simulator is built), then
+   the planar forward kinematics of the joint frames (a translation then a pitch per
+   joint, from the model's joint placements), the contact points' positions and
+   Jacobians (rows: normal z, tangential x; a revolute-y column moves a point ``r`` by
+   ``w x (r - r_joint)``), the potential energy (the bodies' CoMs), and steps 3 to 6,
+   in compiled stages (:mod:`twistwalk.sim._kernels.stages`) on the
    :class:`~twistwalk.sim._kernels.layout.SimModel` constants and the
-   :class:`~twistwalk.sim._kernels.layout.SimData` state): the planar forward
-   kinematics of the joint frames (a translation then a pitch per joint, from
-   the model's joint placements), the contact points' positions and Jacobians
-   (rows: normal z, tangential x; a revolute-y column moves a point ``r`` by
-   ``w x (r - r_joint)``), the potential energy (the bodies' CoMs), and steps
-   3 to 6; this planar kinematics is checked against Pinocchio's frames and
-   energy when the simulator is built.
+   :class:`~twistwalk.sim._kernels.layout.SimData` state; this planar kinematics is
+   checked against Pinocchio's frames and energy when the simulator is built. The
+   per-step path makes one compiled call a step
+   (:func:`twistwalk.sim._kernels.packed.step_packed`); the compiled closed loop
+   (:meth:`Simulator.run`'s Notes) runs whole chunks of steps in one.
 2. The controller is called with ``(t_k, q_k, v_k)`` (and, if it takes a fourth
    argument, the :class:`~twistwalk.sim.contact_state.ContactState`); its
    torques ``tau`` (URDF joint order) and the external forces ``F_e``

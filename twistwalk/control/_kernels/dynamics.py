@@ -27,6 +27,7 @@ from twistwalk.control._kernels.layout import PlanarChain
 
 __all__ = ["chain_dynamics", "chain_frames", "com_x_state", "cos_sin", "point_state"]
 
+
 @njit(cache=True, error_model="numpy", inline="always")
 def cos_sin(th: float) -> tuple[float, float]:
     """``(cos th, sin th)``, without the library calls at ``th = +-0`` (the same bits).
@@ -178,10 +179,13 @@ def chain_dynamics(
         for k in range(n):
             if chain.support[b, k] == 0:
                 continue
-            for l_ in range(n):
-                D[k, l_] += m * (jac[0, k] * jac[0, l_] + jac[1, k] * jac[1, l_]) + (
-                    inertia * jac[2, k] * jac[2, l_]
-                )
+            # the upper triangle, on the supporting columns only (elsewhere jac is 0): the
+            # same terms as the full product (they commute), mirrored below
+            for l_ in range(k, n):
+                if chain.support[b, l_] != 0:
+                    D[k, l_] += m * (jac[0, k] * jac[0, l_] + jac[1, k] * jac[1, l_]) + (
+                        inertia * jac[2, k] * jac[2, l_]
+                    )
             C[k] += m * (jac[0, k] * abx + jac[1, k] * abz)
             G[k] -= m * (jac[0, k] * gx + jac[1, k] * gz)
             mJ[0, k] += m * jac[0, k]
@@ -191,6 +195,9 @@ def chain_dynamics(
         rho[0] += fbx
         rho[1] += fbz
         rho[2] += cz * fbx - cx * fbz
+    for k in range(n):
+        for l_ in range(k):
+            D[k, l_] = D[l_, k]
 
 
 @njit(cache=True, error_model="numpy")
