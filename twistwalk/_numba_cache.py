@@ -104,6 +104,8 @@ KERNEL_SOURCES: tuple[str, ...] = (
     "model/feet.py",
     "model/symbolic.py",
     "model/urdf.py",
+    "robots/declarations.py",
+    "robots/description.py",
     "sim/_kernels/__init__.py",
     "sim/_kernels/closed_loop.py",
     "sim/_kernels/kinematics.py",
