@@ -7,19 +7,20 @@ knee, ankle, right hip, knee, ankle)``; the root is PX.PZ.RY so ``v9 = dq9/dt``
 and ``q9`` integrates linearly). Step ``k``, from ``t_k = t_0 + k h`` to
 ``t_k + h``:
 
-1. Pinocchio, twice: ``crba(q_k)`` (mass matrix ``M``) and
-   ``nonLinearEffects(q_k, v_k)`` (``b = C v + g``) -- 2.2 us together, where
-   ``computeAllTerms`` takes 3.2 us. Everything else is one compiled (numba)
-   call per step (:func:`twistwalk.sim._kernels.stages.step`, whose named
-   stages follow steps 3 to 6 on the
+1. ``M(q_k)`` and ``b = C v + g`` by the planar CRBA / RNEA of the kernels
+   (:func:`twistwalk.sim._kernels.closed_loop.mass_and_bias`, the controller kernels'
+   ``chain_dynamics``, checked against Pinocchio when the simulator is built), then
+   the planar forward kinematics of the joint frames (a translation then a pitch per
+   joint, from the model's joint placements), the contact points' positions and
+   Jacobians (rows: normal z, tangential x; a revolute-y column moves a point ``r`` by
+   ``w x (r - r_joint)``), the potential energy (the bodies' CoMs), and steps 3 to 6,
+   in compiled stages (:mod:`twistwalk.sim._kernels.stages`) on the
    :class:`~twistwalk.sim._kernels.layout.SimModel` constants and the
-   :class:`~twistwalk.sim._kernels.layout.SimData` state): the planar forward
-   kinematics of the joint frames (a translation then a pitch per joint, from
-   the model's joint placements), the contact points' positions and Jacobians
-   (rows: normal z, tangential x; a revolute-y column moves a point ``r`` by
-   ``w x (r - r_joint)``), the potential energy (the bodies' CoMs), and steps
-   3 to 6; this planar kinematics is checked against Pinocchio's frames and
-   energy when the simulator is built.
+   :class:`~twistwalk.sim._kernels.layout.SimData` state; this planar kinematics is
+   checked against Pinocchio's frames and energy when the simulator is built. The
+   per-step path makes one compiled call a step
+   (:func:`twistwalk.sim._kernels.packed.step_packed`); the compiled closed loop
+   (:meth:`Simulator.run`'s Notes) runs whole chunks of steps in one.
 2. The controller is called with ``(t_k, q_k, v_k)`` (and, if it takes a fourth
    argument, the :class:`~twistwalk.sim.contact_state.ContactState`); its
    torques ``tau`` (URDF joint order) and the external forces ``F_e``
@@ -117,27 +118,36 @@ import numpy as np
 import pinocchio as pin
 
 from twistwalk._numba_cache import announce_compile
+from twistwalk.control.compiled import check_chain, planar_chain
 from twistwalk.errors import ParameterError, SimulationError
 from twistwalk.model.biped import Biped
+from twistwalk.sim._kernels.closed_loop import external_force, mass_and_bias
 from twistwalk.sim._kernels.kinematics import joint_frames, point_kinematics
-from twistwalk.sim._kernels.layout import NJ, NV, SimTrace, SolverStat
-from twistwalk.sim._kernels.linalg import symmetrize
+from twistwalk.sim._kernels.layout import NJ, NV, SolverStat
 from twistwalk.sim._kernels.modes import STICK
+from twistwalk.sim._kernels.packed import (
+    new_packed_data,
+    new_packed_trace,
+    pack_constants,
+    prepare_packed,
+    step_packed,
+    thresholds_view,
+)
 from twistwalk.sim._kernels.stages import (
     StepStatus,
     assemble,
     conclude,
     observe_state,
     problem_views,
-    step,
 )
+from twistwalk.sim.closed_loop import CompiledLoop as _CompiledLoop
 from twistwalk.sim.contact import solve_contact
 from twistwalk.sim.contact_state import ContactState, _compiled_entry, _readonly
 from twistwalk.sim.events import describe_fall
 from twistwalk.sim.forces import ExternalForce
 from twistwalk.sim.options import DEFAULT_DT_S, DEFAULT_FRICTION, SimOptions, gravity_vector
 from twistwalk.sim.result import SimResult
-from twistwalk.sim.simmodel import build_sim_model, check_kinematics, new_sim_data
+from twistwalk.sim.simmodel import build_sim_model, check_kinematics
 
 __all__ = [
     "DEFAULT_DT_S",
@@ -238,6 +248,10 @@ class Simulator:
         For other invalid parameters.
     """
 
+    #: Run with the compiled closed loop when it applies (:meth:`run`'s Notes); False: the
+    #: per-step Python path always (the reference the tests compare it with).
+    compiled_loop: bool = True
+
     def __init__(
         self,
         biped: Biped,
@@ -269,11 +283,25 @@ class Simulator:
         g = options.gravity_m_s2
         self.model.gravity.linear = np.array([g[0], 0.0, g[1]])
         self.data = self.model.createData()
-        announce_compile((step, observe_state, joint_frames, point_kinematics))
+        announce_compile((step_packed, observe_state, joint_frames, point_kinematics))
         self.sim_model = build_sim_model(self.model, options)
-        self._crba_fills_lower = check_kinematics(
-            self.model, self.data, self.sim_model, options.contact_frames
-        )
+        check_kinematics(self.model, self.data, self.sim_model, options.contact_frames)
+        self._chains: dict[tuple[str, ...], Any] = {}
+        self.chain = self.point_chain(())
+
+    def point_chain(self, frames: tuple[str, ...]) -> Any:
+        """Return the floating model's planar chain with ``frames`` as its points (checked, cached).
+
+        :func:`~twistwalk.control.compiled.planar_chain` of the simulator's model (its
+        gravity), compared with Pinocchio (:func:`~twistwalk.control.compiled.check_chain`:
+        ``M``, ``C v + g``, ``g`` and the points' kinematics) the first time.
+        """
+        chain = self._chains.get(frames)
+        if chain is None:
+            chain = planar_chain(self.model, frames)
+            check_chain(self.model, chain, frames, seed=11)
+            self._chains[frames] = chain
+        return chain
 
     def __getattr__(self, name: str) -> Any:
         """Read the settings as attributes (``sim.dt_s``, ``sim.contact_frames``, ...)."""
@@ -316,7 +344,10 @@ class Simulator:
             Forces on body points, each over its time window.
         on_step : callable or None
             ``on_step(step, t_s, q9, v9)`` after every step (progress reports);
-            ``q9`` and ``v9`` are read-only views of the new state.
+            ``q9`` and ``v9`` are read-only views of the new state. One with an
+            integer attribute ``every_n_steps`` (N) needs only the calls at the
+            multiples of N: the compiled loop (below) returns to Python there;
+            any other ``on_step`` takes the per-step path.
         t0_s : float
             Time of the initial state.
         post_fall_s : float
@@ -332,6 +363,20 @@ class Simulator:
         SimResult
             Everything simulated; if a fall was detected the run ends there, or
             ``post_fall_s`` later (``fell``, ``fall_reason``, ``fall_time_s``).
+            ``metadata["loop"]`` says which loop ran (below).
+
+        Notes
+        -----
+        The compiled closed loop: with a
+        :class:`~twistwalk.control.compiled.CompiledWalkingController`, the PGS
+        solver, no user fall check other than the pipeline's stance-foot check of
+        that controller (``check.stance_foot_tip_rad``), and ``on_step`` as above,
+        the run goes in large chunks through one compiled call
+        (:func:`twistwalk.sim._kernels.closed_loop.closed_loop`); Python takes only
+        the steps with an event (a fall, a non-finite state, an empty feasible set,
+        a failed step) through the per-step path, with the same operations: the two
+        give bit-identical results (``tests/sim/test_closed_loop.py``).
+        ``Simulator.compiled_loop = False`` forces the per-step path.
 
         Raises
         ------
@@ -345,8 +390,15 @@ class Simulator:
             raise ParameterError(f"post_fall_s must be finite and >= 0, got {post_fall_s}")
         run = _Run(self, q9_0, v9_0, duration_s, controller, external_forces, t0_s)
         run.post_steps = int(round(post_fall_s / self.dt_s))
+        fast = _CompiledLoop.plan(run, on_step)
         k = 0
-        while not run.finished(k):
+        while True:
+            if fast is not None:
+                k, ended = fast.advance(k, on_step)
+                if ended:
+                    break
+            if run.finished(k):
+                break
             try:
                 run.step(k)
             except SimulationError:
@@ -354,6 +406,7 @@ class Simulator:
                     raise
                 run.n_done = max(k - 1, run.fall_k)  # post-fall: ends before the failed step
                 break
+            run.python_steps += 1
             if run.fell and k >= run.stop_at:
                 break
             k += 1
@@ -385,12 +438,14 @@ class _Run:
         self.controller = controller
         self.wants_contact = controller is not None and _accepts_four_args(controller)
         self.model = sim.sim_model
-        self.pin_model, self.pin_data = sim.model, sim.data
-        self.symmetrize = not sim._crba_fills_lower
-        self.data = new_sim_data(self.model, sim.data.M, sim.data.nle)
-        self.trace = SimTrace.empty(self.n_steps, len(sim.contact_frames))
+        m = len(sim.contact_frames)
+        self.data, self.df, self.di = new_packed_data(m)
+        self.trace, self.ext_rec, self.tf, self.tm = new_packed_trace(self.n_steps, m,
+                                                                      len(self.ext))  # fmt: skip
+        self.mf, self.mi = pack_constants(self.model, self.chain, self.ext_w, self.ext_F)
         self.data.q[:] = q_in
         self.data.v[:] = v_in
+        prepare_packed(self.mf, self.mi, self.df, self.di)  # M, C v + g at the initial state
         self.contact = ContactState(sim, self.data)
         self.q_ro, self.v_ro = _readonly(self.data.q), _readonly(self.data.v)
         det = sim.fall_detector
@@ -400,13 +455,18 @@ class _Run:
         self.fell, self.fall_reason, self.fall_time = False, "", math.nan
         self.n_done = self.n_steps
         self.post_steps, self.stop_at = 0, self.n_steps
-        self.kernel = step if sim.contact_method == "pgs" else None
+        self.kernel = step_packed if sim.contact_method == "pgs" else None
+        self.pending_tau: np.ndarray | None = None
+        self.python_steps = 0
+        self.loop_meta: dict[str, Any] = {"path": "per-step", "reason": "not tried"}
 
     def _setup_external(self, external_forces: Sequence[ExternalForce]) -> None:
-        """Check the forces, their frames and weights per step (``ext_w``, ``ext_on``)."""
+        """Check the forces and their frames; weights per step (``ext_w``), forces (``ext_F``).
+
+        ``chain``: the simulator's planar chain with the forces' frames as its points.
+        """
         sim, n = self.sim, self.n_steps
         self.ext = tuple(external_forces)
-        self.ext_ids = []
         for force in self.ext:
             if not isinstance(force, ExternalForce):
                 raise ParameterError(f"external_forces must hold ExternalForce, got {force!r}")
@@ -417,33 +477,26 @@ class _Run:
                     0,
                     self.t0_s,
                 )
-            self.ext_ids.append(sim.model.getFrameId(force.frame))
+        self.chain = sim.point_chain(tuple(force.frame for force in self.ext))
         self.ext_w = np.array([f.weights(self.t0_s, self.h, n) for f in self.ext]).reshape(
             len(self.ext), n
         )
-        self.ext_on = (
-            set(np.flatnonzero(self.ext_w.sum(axis=0) > 0.0).tolist()) if self.ext else set()
-        )
-        self.ext_rec = np.zeros((n, len(self.ext), 2))
-        self.ext_active = False
+        self.ext_F = np.array([f.force_world_N for f in self.ext], dtype=float).reshape(-1, 2)
 
     def finished(self, k: int) -> bool:
         """Observe the state before step ``k``; whether the run ends here (user check, end).
 
-        First Pinocchio's ``M`` and ``C v + g`` at the state (into the views
-        that :attr:`SimData.M` and ``nle`` are), and the contact state's step
-        and time.
+        ``M`` and ``C v + g`` at the state (:attr:`SimData.M` and ``nle``) are there
+        already: the step that led to it computed them (:func:`step_packed`). The state
+        is finite: a step that leaves a non-finite one raises. A step whose controller
+        call the compiled loop made (``pending_tau``) was checked there.
         """
         t = self.t0_s + k * self.h
-        d, pm, pd = self.data, self.pin_model, self.pin_data
-        pin.crba(pm, pd, d.q)
-        pin.nonLinearEffects(pm, pd, d.q, d.v)
-        if self.symmetrize:
-            symmetrize(d.M)
+        d = self.data
         self.contact.step = k
         self.contact.time_s = t
-        finite = np.all(np.isfinite(d.q)) and np.all(np.isfinite(d.v))
-        if self.user_check is not None and not self.fell and finite:
+        checked = self.pending_tau is not None
+        if self.user_check is not None and not self.fell and not checked:
             reason = self.user_check(t, d.q.copy(), d.v.copy(), self.contact)
             if reason:
                 observe_state(self.model, d, self.trace, k)
@@ -473,20 +526,26 @@ class _Run:
         if self.post_steps:
             off = np.array([-math.inf, math.inf, math.inf, math.inf])
             self.model = self.model._replace(fall_thresholds=off)
+            thresholds_view(self.mf, self.mi)[:] = off  # the packed constants' copy
 
     def step(self, k: int) -> None:
-        """Torques, external forces, then the compiled step ``k`` (or the exact-solver step)."""
+        """Torques, external forces, then the compiled step ``k`` (or the exact-solver step).
+
+        The torques are ``pending_tau`` when the compiled loop made the call.
+        """
         t = self.t0_s + k * self.h
-        tau = self._torques(k, t)
-        if self.ext_active or k in self.ext_on:
-            self._external(k)
+        tau = self.pending_tau
+        if tau is None:
+            tau = self._torques(k, t)
+        self.pending_tau = None
         if self.kernel is None:
             status, code, value = self._step_exact(tau, k)
         else:
-            status, code, value = self.kernel(self.model, self.data, self.trace, tau, k)
-            if k == 0:
+            args = (self.mf, self.mi, self.df, self.di, self.tf, self.tm, tau, k)
+            status, code, value = self.kernel(*args)
+            if self.kernel is step_packed:
                 # later steps skip the dispatcher's type resolution (same types)
-                self.kernel = _compiled_entry(step, (self.model, self.data, self.trace, tau, k))
+                self.kernel = _compiled_entry(step_packed, args)
         if status:
             self._check(status, k, t)
         if code > 0:
@@ -496,7 +555,8 @@ class _Run:
                 if self.kernel is None:
                     status, _, _ = self._step_exact(tau, k)
                 else:
-                    status, _, _ = self.kernel(self.model, self.data, self.trace, tau, k)
+                    status, _, _ = self.kernel(self.mf, self.mi, self.df, self.di, self.tf,
+                                               self.tm, tau, k)  # fmt: skip
                 self._check(status, k, t)
 
     def _torques(self, k: int, t: float) -> np.ndarray:
@@ -517,31 +577,15 @@ class _Run:
             tau = _checked_torques(tau, k, t)
         return tau
 
-    def _external(self, k: int) -> None:
-        """Generalised external force ``sum_j w_j J_j^T F_j`` of step ``k`` (weights ``ext_w``)."""
-        gen = self.data.external_force
-        if k not in self.ext_on:
-            if self.ext_active:
-                gen[:] = 0.0
-                self.ext_active = False
-            return
-        sim = self.sim
-        gen[:] = 0.0
-        for j, (force, fid) in enumerate(zip(self.ext, self.ext_ids, strict=True)):
-            w = float(self.ext_w[j, k])
-            if w <= 0.0:
-                continue
-            J6 = pin.computeFrameJacobian(
-                sim.model, sim.data, self.data.q, fid, pin.LOCAL_WORLD_ALIGNED
-            )
-            F = w * np.asarray(force.force_world_N)
-            gen += J6[0] * F[0] + J6[2] * F[1]
-            self.ext_rec[k, j] = F
-        self.ext_active = True
-
     def _step_exact(self, tau: np.ndarray, k: int) -> tuple[int, int, float]:
-        """Observe and assemble compiled, solve with the exact solver, conclude compiled."""
+        """External forces, observe and assemble compiled, the exact solver, conclude compiled.
+
+        Then ``M`` and ``C v + g`` at the new state (as :func:`step_packed`).
+        """
         d = self.data
+        if self.ext:
+            external_force(self.chain, d.v, d.dyn_work, self.ext_w, self.ext_F, k,
+                           d.external_force, self.ext_rec)  # fmt: skip
         status, code, value, kc = assemble(self.model, d, self.trace, tau, k)
         if status != StepStatus.OK or code > 0:
             return status, code, value
@@ -557,7 +601,10 @@ class _Run:
             )  # fmt: skip
         else:
             stats[:] = (0, 0.0, 0.0, 0.0, 0.0, 1.0, 0)
-        return conclude(self.model, d, self.trace, kc, k), 0, 0.0
+        status = conclude(self.model, d, self.trace, kc, k)
+        if status == StepStatus.OK:
+            mass_and_bias(self.chain, d.q, d.v, d.M, d.nle, d.dyn_work)
+        return status, 0, 0.0
 
     def _check(self, status: int, k: int, t: float) -> None:
         """Raise the :data:`STATUS_MESSAGES` error of a failed compiled stage."""
@@ -583,6 +630,7 @@ class _Run:
                 for force in self.ext
             ],
             "fall_detector": opts.fall_detector_metadata(),
+            "loop": {**self.loop_meta, "python_steps": self.python_steps},
         }
         return SimResult(
             dt_s=sim.dt_s,

@@ -25,7 +25,20 @@ from numba import njit
 
 from twistwalk.control._kernels.layout import PlanarChain
 
-__all__ = ["chain_dynamics", "chain_frames", "com_x_state", "point_state"]
+__all__ = ["chain_dynamics", "chain_frames", "com_x_state", "cos_sin", "point_state"]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def cos_sin(th: float) -> tuple[float, float]:
+    """``(cos th, sin th)``, without the library calls at ``th = +-0`` (the same bits).
+
+    The pitch of a planar tree's root columns is exactly zero (a floating base's
+    prismatic columns), and ``cos(+-0) = 1``, ``sin(+-0) = +-0``.
+    """
+    if th == 0.0:
+        return 1.0, th
+    return math.cos(th), math.sin(th)
+
 
 # rows of the frames scratch (8, n): origin x, z, pitch, pitch rate, origin velocity x, z,
 # origin bias acceleration x, z
@@ -47,8 +60,7 @@ def chain_frames(chain: PlanarChain, q: np.ndarray, v: np.ndarray, f: np.ndarray
         else:
             x, z, th, w = f[_X, p], f[_Z, p], f[_TH, p], f[_W, p]
             vx, vz, ax, az = f[_VX, p], f[_VZ, p], f[_AX, p], f[_AZ, p]
-        c = math.cos(th)
-        s = math.sin(th)
+        c, s = cos_sin(th)
         tx = chain.placement_xz[j, 0]
         tz = chain.placement_xz[j, 1]
         kind = chain.kind[j]
@@ -84,9 +96,10 @@ def _jacobian_column(chain: PlanarChain, f: np.ndarray, k: int, px: float, pz: f
         return pz - f[_Z, k], f[_X, k] - px, 1.0
     p = chain.parent[k]
     tp = f[_TH, p] if p >= 0 else 0.0
+    c, s = cos_sin(tp)
     if kind == 0:
-        return math.cos(tp), -math.sin(tp), 0.0
-    return math.sin(tp), math.cos(tp), 0.0
+        return c, -s, 0.0
+    return s, c, 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -166,10 +179,13 @@ def chain_dynamics(
         for k in range(n):
             if chain.support[b, k] == 0:
                 continue
-            for l_ in range(n):
-                D[k, l_] += m * (jac[0, k] * jac[0, l_] + jac[1, k] * jac[1, l_]) + (
-                    inertia * jac[2, k] * jac[2, l_]
-                )
+            # the upper triangle, on the supporting columns only (elsewhere jac is 0): the
+            # same terms as the full product (they commute), mirrored below
+            for l_ in range(k, n):
+                if chain.support[b, l_] != 0:
+                    D[k, l_] += m * (jac[0, k] * jac[0, l_] + jac[1, k] * jac[1, l_]) + (
+                        inertia * jac[2, k] * jac[2, l_]
+                    )
             C[k] += m * (jac[0, k] * abx + jac[1, k] * abz)
             G[k] -= m * (jac[0, k] * gx + jac[1, k] * gz)
             mJ[0, k] += m * jac[0, k]
@@ -179,6 +195,9 @@ def chain_dynamics(
         rho[0] += fbx
         rho[1] += fbz
         rho[2] += cz * fbx - cx * fbz
+    for k in range(n):
+        for l_ in range(k):
+            D[k, l_] = D[l_, k]
 
 
 @njit(cache=True, error_model="numpy")
