@@ -16,7 +16,6 @@ from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 
 from twistwalk.errors import ShapeError
 from twistwalk.model.conventions import CONTACT_FRAMES
@@ -29,7 +28,15 @@ if TYPE_CHECKING:
     from twistwalk.pipeline.scenario import ScenarioOptions
     from twistwalk.sim.result import SimResult
 
-__all__ = ["SKELETON_POINTS", "RunRecord", "record_run", "skeleton_points"]
+__all__ = [
+    "SKELETON_POINTS",
+    "PlanarPose",
+    "RunRecord",
+    "corner_points",
+    "planar_joint_poses",
+    "record_run",
+    "skeleton_points",
+]
 
 #: The stick-figure points of ``skeleton_m``, in order.
 SKELETON_POINTS: tuple[str, ...] = (
@@ -214,31 +221,177 @@ class RunRecord(Mapping[str, np.ndarray]):
 _NAMES: tuple[str, ...] = tuple(f.name for f in fields(RunRecord))
 
 
+@dataclass(frozen=True, eq=False)
+class PlanarPose:
+    """World placements of one joint frame for n states, in the sagittal plane.
+
+    The rotation is R = [[r00, 0, r02], [0, 1, 0], [r20, 0, r22]] (a pitch about +y)
+    and the origin (x_m, z_m); every attribute has shape (n,).
+    """
+
+    r00: np.ndarray
+    r02: np.ndarray
+    r20: np.ndarray
+    r22: np.ndarray
+    x_m: np.ndarray
+    z_m: np.ndarray
+
+    def __post_init__(self) -> None:
+        shapes = {np.shape(getattr(self, f.name)) for f in fields(self)}
+        if len(shapes) != 1 or len(next(iter(shapes))) != 1:
+            raise ShapeError(f"PlanarPose arrays have shapes {sorted(shapes)}; all must be (n,)")
+
+    def point_xz(self, offset_m: np.ndarray) -> np.ndarray:
+        """World (x, z) of a point at ``offset_m`` (x, y, z) in the frame: (n, 2).
+
+        Pinocchio's ``SE3.act`` (``R @ p + t``), term by term in its order.
+        """
+        ox, _, oz = (float(v) for v in offset_m)
+        return np.stack(
+            [
+                (self.r00 * ox + self.r02 * oz) + self.x_m,
+                (self.r20 * ox + self.r22 * oz) + self.z_m,
+            ],
+            axis=-1,
+        )
+
+    def child(self, offset_m: np.ndarray, pitch_rad: np.ndarray) -> PlanarPose:
+        """Pose of a revolute-y joint at ``offset_m`` (x, y, z) here, turned by ``pitch_rad``.
+
+        Pinocchio's ``oMi = oMparent * (placement * Ry(q))`` with an identity placement
+        rotation, product by product in its order (so the result is bit-identical).
+        """
+        c, s = np.cos(pitch_rad), np.sin(pitch_rad)
+        origin = self.point_xz(offset_m)
+        return PlanarPose(
+            r00=self.r00 * c + self.r02 * -s,
+            r02=self.r00 * s + self.r02 * c,
+            r20=self.r20 * c + self.r22 * -s,
+            r22=self.r20 * s + self.r22 * c,
+            x_m=origin[:, 0],
+            z_m=origin[:, 1],
+        )
+
+
+def _planar_chain(model: Any) -> list[tuple[int, int]] | None:
+    """(parent, q index) of the joints 2.. of a planar chain, or None if the model is not one.
+
+    A planar chain: joint 1 a composite PX, PZ, RY and every other joint an RY, all
+    placements without rotation.
+    """
+    if model.njoints < 2 or model.joints[1].shortname() != "JointModelComposite":
+        return None
+    root = model.joints[1].extract()
+    kinds = [j.shortname() for j in root.joints]
+    eye = np.eye(3)
+    if (
+        kinds != ["JointModelPX", "JointModelPZ", "JointModelRY"]
+        or not all(np.array_equal(p.homogeneous, np.eye(4)) for p in root.jointPlacements)
+        or not np.array_equal(model.jointPlacements[1].homogeneous, np.eye(4))
+    ):
+        return None
+    chain = []
+    for i in range(2, model.njoints):
+        if model.joints[i].shortname() != "JointModelRY" or not np.array_equal(
+            model.jointPlacements[i].rotation, eye
+        ):
+            return None
+        chain.append((model.parents[i], model.idx_qs[i]))
+    return chain
+
+
+def planar_joint_poses(model: Any, q9: np.ndarray) -> list[PlanarPose] | None:
+    """World pose of every joint of a planar 9-DOF model for all rows of ``q9`` (n, 9).
+
+    Index i is Pinocchio's joint i (0, the universe, is None) and equals
+    ``forwardKinematics``' ``oMi[i]`` bit for bit (the same products in the same
+    order, numpy over all rows at once). None when the model is not a planar chain
+    (root PX, PZ, RY and revolute-y joints): then use Pinocchio.
+    """
+    chain = _planar_chain(model)
+    if chain is None:
+        return None
+    q9 = np.asarray(q9, dtype=float)
+    qr = model.idx_qs[1]
+    c, s = np.cos(q9[:, qr + 2]), np.sin(q9[:, qr + 2])
+    # the composite's placement is a product with identities: sums with zeros (-0.0 -> 0.0)
+    root = (c + 0.0, s + 0.0, -s + 0.0, c + 0.0, q9[:, qr] + 0.0, q9[:, qr + 1] + 0.0)
+    poses: list[Any] = [None, PlanarPose(*root)]
+    for i, (parent, iq) in enumerate(chain, start=2):
+        poses.append(poses[parent].child(model.jointPlacements[i].translation, q9[:, iq]))
+    return poses
+
+
+def corner_points(biped: Biped, q9: np.ndarray) -> np.ndarray:
+    """Return the contact corners of every state, (n, 4, 2), as ``feet.corner_positions``.
+
+    The same numbers, bit for bit, all states at once (:func:`planar_joint_poses`);
+    :func:`~twistwalk.model.feet.corner_positions` itself for a model that is not a
+    planar chain.
+    """
+    q9 = np.asarray(q9, dtype=float)
+    poses = planar_joint_poses(biped.floating_model, q9) if len(q9) else None
+    return corner_positions(biped, q9) if poses is None else _corners(biped, poses)
+
+
+def _corners(biped: Biped, poses: list[PlanarPose]) -> np.ndarray:
+    """Return the contact corners (n, 4, 2) from the poses of :func:`planar_joint_poses`."""
+    fm = biped.floating_model
+    frames = [fm.frames[biped.frame_ids[name]] for name in CONTACT_FRAMES]
+    return np.stack(
+        [poses[f.parentJoint].point_xz(f.placement.translation) for f in frames], axis=1
+    )
+
+
 def skeleton_points(biped: Biped, q9: np.ndarray) -> np.ndarray:
     """Stick-figure points (x, z) of every state, (n, 10, 2), in :data:`SKELETON_POINTS` order.
 
     The torso mark is the point at twice the torso's centre of mass offset; the
     heel and toe points are the contact corners
-    (:func:`twistwalk.model.feet.corner_positions`).
+    (:func:`twistwalk.model.feet.corner_positions`). All states at once
+    (:func:`planar_joint_poses`: the numbers of Pinocchio's
+    ``forwardKinematics``, bit for bit); Pinocchio state by state for a model that
+    is not a planar chain.
     """
-    fm, fd = biped.floating_model, biped.floating_data
-    ids = [fm.getJointId(n) for n in ("left_knee", "left_ankle", "right_knee", "right_ankle")]
-    lever = fm.inertias[1].lever  # torso CoM in the torso frame
+    q9 = np.asarray(q9, dtype=float)
+    fm = biped.floating_model
     out = np.empty((len(q9), len(SKELETON_POINTS), 2))
+    if not len(q9):
+        return out
+    poses = planar_joint_poses(fm, q9)
+    if poses is None:
+        _joint_points_pinocchio(biped, q9, out)
+        corners = corner_positions(biped, q9)
+    else:
+        out[:, 0] = poses[1].point_xz(2.0 * fm.inertias[1].lever)
+        out[:, 1] = np.stack([poses[1].x_m, poses[1].z_m], axis=-1)
+        for col, name in _JOINT_POINTS:
+            pose = poses[fm.getJointId(name)]
+            out[:, col] = np.stack([pose.x_m, pose.z_m], axis=-1)
+        corners = _corners(biped, poses)
+    for col, name in ((4, "left_heel"), (5, "left_toe"), (8, "right_heel"), (9, "right_toe")):
+        out[:, col] = corners[:, CONTACT_FRAMES.index(name)]
+    return out
+
+
+#: Columns of :data:`SKELETON_POINTS` that are joint origins, and their joints.
+_JOINT_POINTS = ((2, "left_knee"), (3, "left_ankle"), (6, "right_knee"), (7, "right_ankle"))
+
+
+def _joint_points_pinocchio(biped: Biped, q9: np.ndarray, out: np.ndarray) -> None:
+    """Fill the torso, hip, knee and ankle points of ``out`` by Pinocchio, state by state."""
+    import pinocchio as pin
+
+    fm, fd = biped.floating_model, biped.floating_data
+    ids = [fm.getJointId(name) for _, name in _JOINT_POINTS]
+    lever = fm.inertias[1].lever  # torso CoM in the torso frame
     for k, q in enumerate(q9):
         pin.forwardKinematics(fm, fd, q)
         torso = fd.oMi[1]
         out[k, 0] = (torso.act(2.0 * lever))[[0, 2]]
         out[k, 1] = torso.translation[[0, 2]]
-        out[k, 2] = fd.oMi[ids[0]].translation[[0, 2]]
-        out[k, 3] = fd.oMi[ids[1]].translation[[0, 2]]
-        out[k, 6] = fd.oMi[ids[2]].translation[[0, 2]]
-        out[k, 7] = fd.oMi[ids[3]].translation[[0, 2]]
-    if len(q9):
-        corners = corner_positions(biped, q9)
-        for col, name in ((4, "left_heel"), (5, "left_toe"), (8, "right_heel"), (9, "right_toe")):
-            out[:, col] = corners[:, CONTACT_FRAMES.index(name)]
-    return out
+        for (col, _), jid in zip(_JOINT_POINTS, ids, strict=True):
+            out[k, col] = fd.oMi[jid].translation[[0, 2]]
 
 
 def record_run(
