@@ -44,6 +44,7 @@ __all__ = [
     "planned_files",
     "remove_owned",
     "run_files",
+    "write_npz",
     "write_outputs",
     "write_runs",
 ]
@@ -152,11 +153,14 @@ def check_output_dir(
     for rel in files:
         p = out / rel
         if p.exists() and p.is_dir():
-            raise OutputDirError(f"{flag} {name!r}: {rel!r} is a directory; remove it or "
-                                 f"choose another {flag}")
+            raise OutputDirError(
+                f"{flag} {name!r}: {rel!r} is a directory; remove it or choose another {flag}"
+            )
         if p.parent.is_dir() and p.parent != out and not _writable(p.parent):
-            raise OutputDirError(f"{flag} {name!r}: {str(p.parent)!r} is not writable; "
-                                 f"choose a writable directory with {flag}")
+            raise OutputDirError(
+                f"{flag} {name!r}: {str(p.parent)!r} is not writable; "
+                f"choose a writable directory with {flag}"
+            )
     earlier = [rel for rel in ["summary.json", *files] if (out / rel).exists()]
     if earlier and not overwrite:
         raise OutputDirError(
@@ -185,6 +189,37 @@ def remove_owned(out: str | Path, files: Sequence[str] = ()) -> list[str]:
         if parent != out and parent.is_dir() and not any(parent.iterdir()):
             parent.rmdir()
     return removed
+
+
+#: An array of ``run.npz`` is deflated when a trial on its first bytes
+#: (:data:`_TRIAL_BYTES`, fast zlib level 1) shrinks to at most this fraction, else
+#: stored: the recorded floats hardly compress (the featured run's 30 MB to 24.5 MB
+#: in 1.2 s, all arrays deflated; 27.2 MB in 0.2 s so).
+_DEFLATE_BELOW = 0.75
+_TRIAL_BYTES = 1 << 16
+
+
+def write_npz(fh: Any, arrays: Mapping[str, np.ndarray]) -> None:
+    """Write ``arrays`` as an ``.npz`` (what :func:`numpy.savez` writes) to a binary file.
+
+    Each member ``<name>.npy`` holds :func:`numpy.lib.format.write_array`'s bytes;
+    it is deflated (zlib's default level, as :func:`numpy.savez_compressed`) when
+    it compresses well (:data:`_DEFLATE_BELOW`), stored otherwise. :func:`numpy.load`
+    reads both alike: the arrays are the same whichever way a member is kept.
+    """
+    import io
+    import zipfile
+    import zlib
+
+    with zipfile.ZipFile(fh, mode="w", allowZip64=True) as zf:
+        for name, value in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+            data = buf.getbuffer()
+            trial = data[:_TRIAL_BYTES]
+            small = len(zlib.compress(trial, 1)) <= _DEFLATE_BELOW * len(trial)
+            method = zipfile.ZIP_DEFLATED if small else zipfile.ZIP_STORED
+            zf.writestr(f"{name}.npy", data, compress_type=method)
 
 
 def _json_default(obj: Any) -> Any:
@@ -288,7 +323,7 @@ def write_outputs(
     summary["files"] = sorted(["summary.json", "run.npz", *paths])
     arrays = result.run_full.to_npz_dict()
     arrays["post_fall"] = result.post_fall
-    _atomic_write(out / "run.npz", lambda fh: np.savez_compressed(fh, **arrays), True)
+    _atomic_write(out / "run.npz", lambda fh: write_npz(fh, arrays), True)
     _write_json(out / "summary.json", summary)
     paths["run.npz"] = out / "run.npz"
     paths["summary.json"] = out / "summary.json"
