@@ -106,10 +106,13 @@ def synthetic_run(n: int = 6000, dt_s: float = 5e-4) -> dict[str, np.ndarray]:
 
 def draw_all(out: Path) -> list[Path]:
     """Draw every figure of :data:`FIGURE_KWARGS` from :func:`synthetic_run` into ``out``."""
-    from twistwalk.viz.plots import FIGURES
+    from twistwalk.viz.plots import FIGURE_KEYS, FIGURES
 
     run = synthetic_run()
-    return [FIGURES[name](run, out / name, **kw) for name, kw in FIGURE_KWARGS.items()]
+    return [  # each from only the arrays it says it reads
+        FIGURES[name]({k: run[k] for k in FIGURE_KEYS[name]}, out / name, **kw)
+        for name, kw in FIGURE_KWARGS.items()
+    ]
 
 
 def _rgba(path: Path) -> np.ndarray:

@@ -405,7 +405,7 @@ def _rules_warning(tuning: dict) -> str | None:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from twistwalk.model import load_biped
-    from twistwalk.pipeline import run_scenario, tune_for_scenario, with_options
+    from twistwalk.pipeline import with_options
 
     options = _simulate_options(args)
     biped = load_biped()
@@ -421,6 +421,30 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                                  dcm_barrier=other_cf and _barrier_wanted(args)))  # fmt: skip
     names = [_run_name(o) for o in runs]
     _check_simulate_work(args, options, reference, names)
+    drawer = _figure_drawer(args)  # forked now: its workers warm up while the runs simulate
+    try:
+        results = _simulate_runs(args, biped, reference, runs, names, drawer)
+        return _simulate_report(args, results, drawer)
+    finally:
+        if drawer is not None:
+            drawer.close()
+
+
+def _figure_drawer(args: argparse.Namespace) -> object | None:
+    """Start the figures' worker processes before the runs (None with --no-figures)."""
+    if args.no_figures:
+        return None
+    from twistwalk.pipeline.outputs import FigureDrawer
+
+    return FigureDrawer()
+
+
+def _simulate_runs(args: argparse.Namespace, biped: object, reference: object, runs: list,
+                   names: list[str], drawer: object | None) -> dict:
+    """Tune, then simulate each run (its figures sent to ``drawer`` as it ends); the results."""
+    from twistwalk.pipeline import run_scenario, tune_for_scenario
+
+    options = runs[0]
     log = sys.stderr
     tuning = tune_for_scenario(biped, reference, options)
     warning = _rules_warning(tuning)
@@ -440,10 +464,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                   f"calls (least-violation acceleration applied) and failed in "
                   f"{ev['solver_failed_count']}", file=log)
         results[name] = res
-    return _simulate_report(args, results)
+        if drawer is not None:  # its figures are drawn while the next run simulates
+            drawer.submit(name, res)
+    return results
 
 
-def _simulate_report(args: argparse.Namespace, results: dict) -> int:
+def _simulate_report(args: argparse.Namespace, results: dict, drawer: object | None = None) -> int:
     """Write the runs and the top-level summary, print the table; the exit code."""
     import json
 
@@ -463,7 +489,7 @@ def _simulate_report(args: argparse.Namespace, results: dict) -> int:
         remove_owned(args.out, planned_files(names, not args.no_figures))
     top = {"command": "twistwalk simulate", "runs_order": names, "comparison": comparison,
            "exit_code": int(ExitCode.FELL_OR_NOT_CERTIFIED if first.fell else ExitCode.OK)}
-    paths = write_runs(results, args.out, top, figures=not args.no_figures)
+    paths = write_runs(results, args.out, top, figures=not args.no_figures, drawer=drawer)
     if args.json:  # the first run's summary, with the top-level keys (runs, files) over it
         top_written = json.loads(paths["summary.json"].read_text())
         first_written = json.loads(paths[f"{names[0]}/summary.json"].read_text())

@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BYTES_PER_SAMPLE",
+    "FigureDrawer",
     "OutputDirError",
     "check_output_dir",
     "check_output_file",
@@ -95,19 +96,6 @@ def _atomic_write(path: Path, write: Callable[[Any], None], binary: bool) -> Non
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-
-
-def _atomic_figure(path: Path, draw: Callable[[Path], Any]) -> Path:
-    """Draw a figure into a temporary ``.png`` next to ``path``, then rename it over."""
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        draw(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if tmp.exists():
-            tmp.unlink()
-        raise
-    return path
 
 
 def _owned_files(out: Path) -> list[str] | None:
@@ -235,12 +223,20 @@ def _write_json(path: Path, obj: Any) -> None:
     _atomic_write(path, lambda fh: fh.write(text + "\n"), False)
 
 
-def _figure_jobs(result: ScenarioResult, out: Path) -> list[tuple[str, Any, Path, dict]]:
-    """Return the figures of a run: ``(name, record, path, keyword arguments)`` each."""
-    from twistwalk.viz.plots import FIGURES
+#: The figures in the order they are sent to the workers: the longest first, so that
+#: the workers end together (measured on the featured run).
+_LONGEST_FIRST = (
+    "phase_portraits.png", "torques.png", "convergence_joint1.png", "feet_velocities.png",
+    "contact_forces.png", "stick_diagram.png", "feet_heights.png",
+)  # fmt: skip
+
+
+def _figure_jobs(result: ScenarioResult) -> list[tuple[str, dict[str, np.ndarray], dict]]:
+    """Return the figures of a run: ``(name, the arrays it reads, keyword arguments)`` each."""
+    from twistwalk.viz.plots import FIGURE_KEYS, FIGURES
 
     jobs = []
-    for name in FIGURES:
+    for name in sorted(FIGURES, key=lambda n: _LONGEST_FIRST.index(n)):
         kwargs: dict[str, Any] = {}
         if name in ("stick_diagram.png", "phase_portraits.png"):
             kwargs = {"fall_time_s": result.summary["fall_time_s"]}
@@ -254,69 +250,149 @@ def _figure_jobs(result: ScenarioResult, out: Path) -> list[tuple[str, Any, Path
                 else None,
             }
         # the figures show the run up to the sample that detected a fall (the metrics' part)
-        jobs.append((name, result.run, out / name, kwargs))
+        arrays = {key: np.asarray(result.run[key]) for key in FIGURE_KEYS[name]}
+        jobs.append((name, arrays, kwargs))
     return jobs
 
 
-#: The figure jobs of the running :func:`_draw_figures` (read by forked workers by index).
-_JOBS: list[tuple[str, Any, Path, dict]] = []
+def _draw_png(job: tuple[str, Mapping[str, np.ndarray], dict]) -> bytes:
+    """Draw one figure job; return its PNG bytes."""
+    import io
 
-
-def _draw(job: tuple[str, Any, Path, dict]) -> Path:
     from twistwalk.viz.plots import FIGURES
 
-    name, run, path, kwargs = job
-    return _atomic_figure(path, lambda p: FIGURES[name](run, p, **kwargs))
+    name, arrays, kwargs = job
+    buf = io.BytesIO()
+    FIGURES[name](arrays, buf, **kwargs)
+    return buf.getvalue()
 
 
-def _draw_job(i: int) -> Path:
-    return _draw(_JOBS[i])
+def _warm_up_jobs() -> list[tuple[str, dict[str, np.ndarray], dict]]:
+    """Return small figure jobs that touch what the figures need (fonts, mathtext, log axes)."""
+    n = 40
+    t = np.linspace(0.0, 1.0, n)
+    wave = np.sin(np.outer(t, np.arange(1, 7)))
+    arrays = {
+        "time_s": t, "step_index": (t > 0.5).astype(int), "impact_times_s": np.array([0.5]),
+        "external_force_world_N": np.zeros((n, 2)), "q_stance": wave, "v_stance": wave,
+        "q_ref": wave, "v_ref": wave, "e1": wave, "e2": wave,
+        "skeleton_m": np.repeat(wave[:, :2, None], 5, axis=2).reshape(n, 10, 1).repeat(2, 2),
+    }  # fmt: skip
+    return [("phase_portraits.png", arrays, {"fall_time_s": 1.0}),
+            ("convergence_joint1.png", arrays, {"epsilon": 0.1}),
+            ("stick_diagram.png", arrays, {})]  # fmt: skip
 
 
-def _draw_figures(jobs: list[tuple[str, Any, Path, dict]]) -> list[Path]:
-    """Draw the figure jobs, in forked worker processes when there are cores to share.
+def _warm_up_figures() -> None:
+    """Start a worker: import matplotlib, draw :func:`_warm_up_jobs` (while the runs simulate).
 
-    Each figure is drawn by the same code in a process of its own (Linux ``fork``:
-    the records are not copied), so the pictures are the ones drawn serially;
-    without ``fork`` (or with one core, or one figure) they are drawn here.
+    A failure here is ignored (a failing initializer would make the pool start
+    workers forever); the same failure shows in the figure jobs themselves.
     """
-    import multiprocessing as mp
+    try:
+        for job in _warm_up_jobs():
+            _draw_png(job)
+    except Exception:  # noqa: BLE001 - a warm-up only, see above
+        return
+
+
+def _cores() -> int:
     import os
 
-    workers = min(len(jobs), os.cpu_count() or 1)
-    if workers < 2 or "fork" not in mp.get_all_start_methods():
-        return [_draw(job) for job in jobs]
-    global _JOBS
-    _JOBS = jobs
-    try:
-        with mp.get_context("fork").Pool(workers) as pool:
-            return pool.map(_draw_job, range(len(jobs)), chunksize=1)
-    finally:
-        _JOBS = []
+    return os.cpu_count() or 1
 
 
-def _write_figures(result: ScenarioResult, out: Path) -> dict[str, Path]:
-    jobs = _figure_jobs(result, out)
-    return dict(zip([j[0] for j in jobs], _draw_figures(jobs), strict=True))
+class FigureDrawer:
+    """Draw the figures of runs in worker processes, from the moment each run is done.
+
+    Made before the simulations, it forks one worker per core (Linux ``fork``),
+    which import matplotlib and draw small figures meanwhile (``warm_up``);
+    :meth:`submit` sends a run's figure jobs (only the arrays each figure reads,
+    the longest figures first) and :meth:`pngs` waits for their PNG bytes. Without
+    ``fork`` or with one core no worker is started: :meth:`pngs` draws them here.
+    The bytes are the same either way (the same code draws them). Use it as a
+    context manager (the workers end with it).
+    """
+
+    def __init__(self, workers: int | None = None, warm_up: bool = True) -> None:
+        import multiprocessing as mp
+
+        n = _cores() if workers is None else int(workers)
+        self._pool = None
+        if n >= 2 and "fork" in mp.get_all_start_methods():
+            init = _warm_up_figures if warm_up else None
+            self._pool = mp.get_context("fork").Pool(n, initializer=init)
+        self._jobs: dict[str, list[tuple[str, Any]]] = {}
+
+    @property
+    def parallel(self) -> bool:
+        """Whether worker processes draw the figures."""
+        return self._pool is not None
+
+    def submitted(self, key: str) -> bool:
+        """Whether the figures of run ``key`` were submitted."""
+        return key in self._jobs
+
+    def submit(self, key: str, result: ScenarioResult) -> None:
+        """Start drawing the figures of ``result`` (run ``key``; submitted once)."""
+        jobs = _figure_jobs(result)
+        if self._pool is None:
+            self._jobs[key] = [(job[0], job) for job in jobs]
+        else:
+            self._jobs[key] = [(job[0], self._pool.apply_async(_draw_png, (job,))) for job in jobs]
+
+    def pngs(self, key: str) -> dict[str, bytes]:
+        """Wait for the figures of run ``key``; their PNG bytes by file name (FIGURES order)."""
+        from twistwalk.viz.plots import FIGURES
+
+        done = {
+            name: _draw_png(job) if self._pool is None else job.get()
+            for name, job in self._jobs.pop(key)
+        }
+        return {name: done[name] for name in FIGURES}
+
+    def close(self) -> None:
+        """End the workers (at once: a job still running is dropped)."""
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+    def __enter__(self) -> FigureDrawer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _write_pngs(pngs: Mapping[str, bytes], out: Path) -> dict[str, Path]:
+    """Write PNG bytes into ``out`` by file name (atomic writes); the paths."""
+    for name, data in pngs.items():
+        _atomic_write(out / name, lambda fh, data=data: fh.write(data), True)
+    return {name: out / name for name in pngs}
 
 
 def write_outputs(
     result: ScenarioResult,
     out_dir: str | Path,
-    figures: bool | dict[str, Path] = True,
+    figures: bool | Mapping[str, bytes] = True,
     comparison: dict[str, Any] | None = None,
 ) -> dict[str, Path]:
     """Write ``summary.json``, ``run.npz`` and the figures into ``out_dir``; return the paths.
 
-    ``figures``: True draws them, False none; a dict names figures already drawn
-    (by :func:`write_runs`, which draws every run's at once).
+    ``figures``: True draws them (:class:`FigureDrawer`), False none; a mapping
+    gives their PNG bytes by file name, drawn already (:meth:`FigureDrawer.pngs`).
 
     ``run.npz`` holds the whole recording, with ``post_fall`` marking the
     samples simulated after a detected fall (excluded from every metric).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = _write_figures(result, out) if figures is True else dict(figures or {})
+    if figures is True:
+        with FigureDrawer(workers=min(_cores(), len(_LONGEST_FIRST)), warm_up=False) as drawer:
+            drawer.submit("run", result)
+            figures = drawer.pngs("run")
+    paths = _write_pngs(figures or {}, out)
     summary = dict(result.summary)
     if comparison is not None:
         summary["comparison"] = comparison
@@ -335,6 +411,7 @@ def write_runs(
     out_dir: str | Path,
     top: dict[str, Any],
     figures: bool = True,
+    drawer: FigureDrawer | None = None,
 ) -> dict[str, Path]:
     """Write every run into ``out_dir/<name>/`` and ``out_dir/summary.json`` (``top`` + files).
 
@@ -342,22 +419,28 @@ def write_runs(
     verdict and fall) and ``"files"``, the manifest of every file written
     (relative to ``out_dir``), which ``--overwrite`` removes. Returns the
     paths by relative name.
+
+    ``drawer``: the :class:`FigureDrawer` that the runs were submitted to as they
+    ended (the runs not submitted are submitted here); None: one is made here.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {}
-    drawn: dict[str, dict[str, Path]] = {name: {} for name in results}
-    if figures:  # every run's figures at once, in parallel
-        jobs = [(name, job) for name, res in results.items()
-                for job in _figure_jobs(res, out / name)]  # fmt: skip
-        for name in results:
-            (out / name).mkdir(parents=True, exist_ok=True)
-        done = _draw_figures([job for _, job in jobs])
-        for (name, job), path in zip(jobs, done, strict=True):
-            drawn[name][job[0]] = path
-    for name, res in results.items():
-        for rel, p in write_outputs(res, out / name, figures=drawn[name]).items():
-            paths[f"{name}/{rel}"] = p
+    own = drawer is None and figures
+    if own:
+        drawer = FigureDrawer(workers=min(_cores(), len(_LONGEST_FIRST)), warm_up=False)
+    try:
+        if figures:  # every run's figures at once, in parallel
+            for name, res in results.items():
+                if not drawer.submitted(name):
+                    drawer.submit(name, res)
+        for name, res in results.items():
+            pngs = drawer.pngs(name) if figures else False
+            for rel, p in write_outputs(res, out / name, figures=pngs).items():
+                paths[f"{name}/{rel}"] = p
+    finally:
+        if own:
+            drawer.close()
     summary = dict(top)
     summary["runs"] = {
         name: {

@@ -2,8 +2,9 @@
 
 Every function takes ``run``, a mapping of arrays with the keys of ``run.npz``
 written by :func:`twistwalk.pipeline.run_scenario` (documented in
-:mod:`twistwalk.pipeline`), and an output path; it writes one PNG and returns
-the path. Figures are drawn on :class:`matplotlib.figure.Figure` objects without pyplot, so
+:mod:`twistwalk.pipeline`; :data:`FIGURE_KEYS` names the ones each figure reads),
+and an output path (or a binary file); it writes one PNG and returns the path.
+Figures are drawn on :class:`matplotlib.figure.Figure` objects without pyplot, so
 the global backend is left alone.
 
 Corner labels follow the paper (Figs. 2-4): P1 right toe, P2 right heel,
@@ -12,8 +13,10 @@ P3 left toe, P4 left heel.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -81,11 +84,19 @@ def _push(ax, run: Mapping[str, np.ndarray]) -> None:
         )
 
 
-def _save(fig, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+#: PNG deflate level of the figures: the fastest (the pixels are the same at every
+#: level; 40 % less encoding time than PIL's default 6, files about 8 % larger).
+PNG_COMPRESS_LEVEL = 1
+
+
+def _save(fig, path: str | Path | BinaryIO) -> Path | BinaryIO:
+    """Lay the figure out and write it as PNG to ``path`` (a file name or a binary file)."""
+    if isinstance(path, (str, os.PathLike)):
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=110, bbox_inches="tight")  # legends sit outside the axes
+    fig.savefig(path, format="png", dpi=110, bbox_inches="tight",  # legends sit outside
+                pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})  # fmt: skip
     _plt().close(fig)
     return path
 
@@ -174,8 +185,10 @@ def plot_phase_portraits(
         ax.set_ylabel(f"$\\dot q_{i + 1}$ (rad/s)")
     axes[0, 0].legend(fontsize=8)
     note = "" if fall_time_s is None else f"; up to the fall detected at t = {fall_time_s:.3f} s"
-    fig.suptitle("Phase portraits of the six joints (stance coordinates; axes: 99 % of the "
-                 f"samples and the reference{note})")
+    fig.suptitle(
+        "Phase portraits of the six joints (stance coordinates; axes: 99 % of the "
+        f"samples and the reference{note})"
+    )
     return _save(fig, path)
 
 
@@ -306,8 +319,10 @@ def plot_torques(
         ax.set_title(STANCE_JOINTS[i], fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
-    fig.suptitle("Joint torques (stance coordinates, after saturation; shaded: hip push, "
-                 "grey lines: impacts)")
+    fig.suptitle(
+        "Joint torques (stance coordinates, after saturation; shaded: hip push, "
+        "grey lines: impacts)"
+    )
     return _save(fig, path)
 
 
@@ -340,3 +355,17 @@ FIGURES = {
     "torques.png": plot_torques,
     "contact_forces.png": plot_contact_forces,
 }
+
+#: The ``run.npz`` arrays each figure reads (a worker process is sent only these).
+FIGURE_KEYS: dict[str, tuple[str, ...]] = {
+    "feet_heights.png": ("time_s", "corner_position_m", "impact_times_s",
+                         "external_force_world_N"),
+    "feet_velocities.png": ("time_s", "corner_velocity_m_s", "impact_times_s",
+                            "external_force_world_N"),
+    "phase_portraits.png": ("q_stance", "v_stance", "q_ref", "v_ref", "step_index"),
+    "stick_diagram.png": ("step_index", "skeleton_m", "time_s"),
+    "convergence_joint1.png": ("time_s", "e1", "e2", "impact_times_s", "external_force_world_N"),
+    "torques.png": ("time_s", "torque_stance_Nm", "impact_times_s", "external_force_world_N"),
+    "contact_forces.png": ("time_s", "dt_s", "contact_impulse_Ns", "impact_times_s",
+                           "external_force_world_N"),
+}  # fmt: skip
