@@ -283,17 +283,20 @@ def _warm_up_jobs() -> list[tuple[str, dict[str, np.ndarray], dict]]:
             ("stick_diagram.png", arrays, {})]  # fmt: skip
 
 
-def _warm_up_figures() -> None:
+def _warm_up_figures(turn: Any) -> None:
     """Start a worker: import matplotlib, draw :func:`_warm_up_jobs` (while the runs simulate).
 
-    A failure here is ignored (a failing initializer would make the pool start
-    workers forever); the same failure shows in the figure jobs themselves.
+    One worker at a time (``turn``, a lock), so that the simulation keeps a core
+    of its own on a 2-core machine. A failure here is ignored (a failing
+    initializer would make the pool start workers forever); the same failure
+    shows in the figure jobs themselves.
     """
-    try:
-        for job in _warm_up_jobs():
-            _draw_png(job)
-    except Exception:  # noqa: BLE001 - a warm-up only, see above
-        return
+    with turn:
+        try:
+            for job in _warm_up_jobs():
+                _draw_png(job)
+        except Exception:  # noqa: BLE001 - a warm-up only, see above
+            return
 
 
 def _cores() -> int:
@@ -306,7 +309,8 @@ class FigureDrawer:
     """Draw the figures of runs in worker processes, from the moment each run is done.
 
     Made before the simulations, it forks one worker per core (Linux ``fork``),
-    which import matplotlib and draw small figures meanwhile (``warm_up``);
+    which import matplotlib and draw small figures meanwhile, one at a time
+    (``warm_up``);
     :meth:`submit` sends a run's figure jobs (only the arrays each figure reads,
     the longest figures first) and :meth:`pngs` waits for their PNG bytes. Without
     ``fork`` or with one core no worker is started: :meth:`pngs` draws them here.
@@ -320,8 +324,9 @@ class FigureDrawer:
         n = _cores() if workers is None else int(workers)
         self._pool = None
         if n >= 2 and "fork" in mp.get_all_start_methods():
-            init = _warm_up_figures if warm_up else None
-            self._pool = mp.get_context("fork").Pool(n, initializer=init)
+            ctx = mp.get_context("fork")
+            warm = {"initializer": _warm_up_figures, "initargs": (ctx.Lock(),)} if warm_up else {}
+            self._pool = ctx.Pool(n, **warm)
         self._jobs: dict[str, list[tuple[str, Any]]] = {}
 
     @property
@@ -391,17 +396,31 @@ def write_outputs(
     if figures is True:
         with FigureDrawer(workers=min(_cores(), len(_LONGEST_FIRST)), warm_up=False) as drawer:
             drawer.submit("run", result)
+            npz = _write_run_npz(result, out)  # while the figures are drawn
             figures = drawer.pngs("run")
-    paths = _write_pngs(figures or {}, out)
+    else:
+        npz = _write_run_npz(result, out)
+    return {**_write_run_rest(result, out, figures or {}, comparison), "run.npz": npz}
+
+
+def _write_run_npz(result: ScenarioResult, out: Path) -> Path:
+    """Write the run's ``run.npz`` into ``out``; its path."""
+    arrays = result.run_full.to_npz_dict()
+    arrays["post_fall"] = result.post_fall
+    _atomic_write(out / "run.npz", lambda fh: write_npz(fh, arrays), True)
+    return out / "run.npz"
+
+
+def _write_run_rest(
+    result: ScenarioResult, out: Path, pngs: Mapping[str, bytes], comparison: dict | None
+) -> dict[str, Path]:
+    """Write the figures' PNG bytes and then ``summary.json`` (its "files" with run.npz)."""
+    paths = _write_pngs(pngs, out)
     summary = dict(result.summary)
     if comparison is not None:
         summary["comparison"] = comparison
     summary["files"] = sorted(["summary.json", "run.npz", *paths])
-    arrays = result.run_full.to_npz_dict()
-    arrays["post_fall"] = result.post_fall
-    _atomic_write(out / "run.npz", lambda fh: write_npz(fh, arrays), True)
     _write_json(out / "summary.json", summary)
-    paths["run.npz"] = out / "run.npz"
     paths["summary.json"] = out / "summary.json"
     return paths
 
@@ -434,9 +453,12 @@ def write_runs(
             for name, res in results.items():
                 if not drawer.submitted(name):
                     drawer.submit(name, res)
+        for name, res in results.items():  # while the figures are drawn
+            (out / name).mkdir(parents=True, exist_ok=True)
+            paths[f"{name}/run.npz"] = _write_run_npz(res, out / name)
         for name, res in results.items():
-            pngs = drawer.pngs(name) if figures else False
-            for rel, p in write_outputs(res, out / name, figures=pngs).items():
+            pngs = drawer.pngs(name) if figures else {}
+            for rel, p in _write_run_rest(res, out / name, pngs, None).items():
                 paths[f"{name}/{rel}"] = p
     finally:
         if own:
