@@ -454,10 +454,13 @@ def _simulate_runs(args: argparse.Namespace, biped: object, reference: object, r
           f"{'off' if not options.push else options.push_force_N}, T^d = "
           f"{options.settling_time_s} s; runs: {', '.join(names)}", file=log)
     results = {}
-    for name, opts in zip(names, runs, strict=True):
+    # with figures, the compared run first (the shorter as a rule: the unprojected one falls),
+    # so that its figures are drawn while the featured run simulates; reported in order
+    order = list(zip(names, runs, strict=True))
+    for name, opts in order[::-1] if drawer is not None else order:
         print(f"  run {name}", file=log, flush=True)
         res = run_scenario(biped, reference, opts, progress=log, tuning=tuning,
-                           feasible_settling=args.feasible and not results)
+                           feasible_settling=args.feasible and name == names[0])
         ev = res.summary["events"]
         if ev["infeasible_count"] or ev["solver_failed_count"]:
             print(f"  warning: the contact-feasible QP was INFEASIBLE in {ev['infeasible_count']} "
@@ -466,7 +469,7 @@ def _simulate_runs(args: argparse.Namespace, biped: object, reference: object, r
         results[name] = res
         if drawer is not None:  # its figures are drawn while the next run simulates
             drawer.submit(name, res)
-    return results
+    return {name: results[name] for name in names}
 
 
 def _simulate_report(args: argparse.Namespace, results: dict, drawer: object | None = None) -> int:

@@ -268,35 +268,41 @@ def _draw_png(job: tuple[str, Mapping[str, np.ndarray], dict]) -> bytes:
 
 
 def _warm_up_jobs() -> list[tuple[str, dict[str, np.ndarray], dict]]:
-    """Return small figure jobs that touch what the figures need (fonts, mathtext, log axes)."""
-    n = 40
-    t = np.linspace(0.0, 1.0, n)
-    wave = np.sin(np.outer(t, np.arange(1, 7)))
-    arrays = {
-        "time_s": t, "step_index": (t > 0.5).astype(int), "impact_times_s": np.array([0.5]),
-        "external_force_world_N": np.zeros((n, 2)), "q_stance": wave, "v_stance": wave,
-        "q_ref": wave, "v_ref": wave, "e1": wave, "e2": wave,
-        "skeleton_m": np.repeat(wave[:, :2, None], 5, axis=2).reshape(n, 10, 1).repeat(2, 2),
-    }  # fmt: skip
-    return [("phase_portraits.png", arrays, {"fall_time_s": 1.0}),
-            ("convergence_joint1.png", arrays, {"epsilon": 0.1}),
-            ("stick_diagram.png", arrays, {})]  # fmt: skip
+    """Return a small figure job: matplotlib imported, its fonts, mathtext and legends used."""
+    t = np.linspace(0.0, 1.0, 8)
+    wave = np.exp(-np.outer(t, np.arange(1, 7)))
+    arrays = {"time_s": t, "e1": wave, "e2": wave, "impact_times_s": np.array([0.5]),
+              "external_force_world_N": np.zeros((8, 2))}  # fmt: skip
+    return [("convergence_joint1.png", arrays, {"epsilon": 0.1})]
 
 
-def _warm_up_figures(turn: Any) -> None:
-    """Start a worker: import matplotlib, draw :func:`_warm_up_jobs` (while the runs simulate).
+#: The worker's share of the cores (a semaphore), set by :func:`_start_worker`.
+_SLOTS: Any = None
 
-    One worker at a time (``turn``, a lock), so that the simulation keeps a core
-    of its own on a 2-core machine. A failure here is ignored (a failing
-    initializer would make the pool start workers forever); the same failure
-    shows in the figure jobs themselves.
+
+def _start_worker(slots: Any, warm_up: bool) -> None:
+    """Start a figure worker: keep ``slots``, draw :func:`_warm_up_jobs` in one (``warm_up``).
+
+    The warm-up imports matplotlib and uses its fonts, mathtext and legends while the
+    runs simulate. A failure in it is ignored (a failing initializer would make the
+    pool start workers forever); the same failure shows in the figure jobs.
     """
-    with turn:
+    global _SLOTS
+    _SLOTS = slots
+    if not warm_up:
+        return
+    with slots:
         try:
             for job in _warm_up_jobs():
                 _draw_png(job)
         except Exception:  # noqa: BLE001 - a warm-up only, see above
             return
+
+
+def _draw_png_in_slot(job: tuple[str, Mapping[str, np.ndarray], dict]) -> bytes:
+    """Draw one figure job in a worker, in one of the slots (:class:`FigureDrawer`)."""
+    with _SLOTS:
+        return _draw_png(job)
 
 
 def _cores() -> int:
@@ -309,8 +315,9 @@ class FigureDrawer:
     """Draw the figures of runs in worker processes, from the moment each run is done.
 
     Made before the simulations, it forks one worker per core (Linux ``fork``),
-    which import matplotlib and draw small figures meanwhile, one at a time
-    (``warm_up``);
+    which import matplotlib and draw a small figure meanwhile (``warm_up``). Until
+    this process waits for the figures (:meth:`pngs`) it keeps one core: one
+    worker fewer draws at a time (on 2 cores, the simulation keeps its own).
     :meth:`submit` sends a run's figure jobs (only the arrays each figure reads,
     the longest figures first) and :meth:`pngs` waits for their PNG bytes. Without
     ``fork`` or with one core no worker is started: :meth:`pngs` draws them here.
@@ -322,12 +329,20 @@ class FigureDrawer:
         import multiprocessing as mp
 
         n = _cores() if workers is None else int(workers)
-        self._pool = None
+        self._pool = self._held = None
         if n >= 2 and "fork" in mp.get_all_start_methods():
             ctx = mp.get_context("fork")
-            warm = {"initializer": _warm_up_figures, "initargs": (ctx.Lock(),)} if warm_up else {}
-            self._pool = ctx.Pool(n, **warm)
+            slots = ctx.BoundedSemaphore(n)
+            slots.acquire()  # this process's core, until it waits for the figures
+            self._held = slots
+            self._pool = ctx.Pool(n, initializer=_start_worker, initargs=(slots, warm_up))
         self._jobs: dict[str, list[tuple[str, Any]]] = {}
+
+    def _release(self) -> None:
+        """Give this process's slot to the workers (it waits for them now)."""
+        if self._held is not None:
+            self._held.release()
+            self._held = None
 
     @property
     def parallel(self) -> bool:
@@ -344,12 +359,15 @@ class FigureDrawer:
         if self._pool is None:
             self._jobs[key] = [(job[0], job) for job in jobs]
         else:
-            self._jobs[key] = [(job[0], self._pool.apply_async(_draw_png, (job,))) for job in jobs]
+            self._jobs[key] = [
+                (job[0], self._pool.apply_async(_draw_png_in_slot, (job,))) for job in jobs
+            ]
 
     def pngs(self, key: str) -> dict[str, bytes]:
         """Wait for the figures of run ``key``; their PNG bytes by file name (FIGURES order)."""
         from twistwalk.viz.plots import FIGURES
 
+        self._release()
         done = {
             name: _draw_png(job) if self._pool is None else job.get()
             for name, job in self._jobs.pop(key)
@@ -358,6 +376,7 @@ class FigureDrawer:
 
     def close(self) -> None:
         """End the workers (at once: a job still running is dropped)."""
+        self._release()
         if self._pool is not None:
             self._pool.terminate()
             self._pool.join()
