@@ -619,7 +619,7 @@ def _rules_warning(tuning: dict) -> str | None:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from twistwalk.model import load_biped
-    from twistwalk.pipeline import run_scenario, tune_for_scenario, with_options
+    from twistwalk.pipeline import with_options
 
     options = _simulate_options(args)
     biped = load_biped()
@@ -635,6 +635,36 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                                  dcm_barrier=other_cf and _barrier_wanted(args)))  # fmt: skip
     names = [_run_name(o) for o in runs]
     _check_simulate_work(args, options, reference, names)
+    drawer = _figure_drawer(args)  # forked now: its workers warm up while the runs simulate
+    try:
+        results = _simulate_runs(args, biped, reference, runs, names, drawer)
+        return _simulate_report(args, results, drawer)
+    finally:
+        if drawer is not None:
+            drawer.close()
+
+
+def _figure_drawer(args: argparse.Namespace) -> object | None:
+    """Start the figures' worker processes before the runs (None with --no-figures)."""
+    if args.no_figures:
+        return None
+    from twistwalk.pipeline.outputs import FigureDrawer
+
+    return FigureDrawer()
+
+
+def _simulate_runs(
+    args: argparse.Namespace,
+    biped: object,
+    reference: object,
+    runs: list,
+    names: list[str],
+    drawer: object | None,
+) -> dict:
+    """Tune, then simulate each run (its figures sent to ``drawer`` as it ends); the results."""
+    from twistwalk.pipeline import run_scenario, tune_for_scenario
+
+    options = runs[0]
     log = sys.stderr
     tuning = tune_for_scenario(biped, reference, options)
     warning = _rules_warning(tuning)
@@ -647,7 +677,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         file=log,
     )
     results = {}
-    for name, opts in zip(names, runs, strict=True):
+    # with figures, the compared run first (the shorter as a rule: the unprojected one falls),
+    # so that its figures are drawn while the featured run simulates; reported in order
+    order = list(zip(names, runs, strict=True))
+    for name, opts in order[::-1] if drawer is not None else order:
         print(f"  run {name}", file=log, flush=True)
         res = run_scenario(
             biped,
@@ -655,7 +688,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             opts,
             progress=log,
             tuning=tuning,
-            feasible_settling=args.feasible and not results,
+            feasible_settling=args.feasible and name == names[0],
         )
         ev = res.summary["events"]
         if ev["infeasible_count"] or ev["solver_failed_count"]:
@@ -666,10 +699,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 file=log,
             )
         results[name] = res
-    return _simulate_report(args, results)
+        if drawer is not None:  # its figures are drawn while the next run simulates
+            drawer.submit(name, res)
+    return {name: results[name] for name in names}
 
 
-def _simulate_report(args: argparse.Namespace, results: dict) -> int:
+def _simulate_report(args: argparse.Namespace, results: dict, drawer: object | None = None) -> int:
     """Write the runs and the top-level summary, print the table; the exit code."""
     import json
 
@@ -693,7 +728,7 @@ def _simulate_report(args: argparse.Namespace, results: dict) -> int:
         "comparison": comparison,
         "exit_code": int(ExitCode.FELL_OR_NOT_CERTIFIED if first.fell else ExitCode.OK),
     }
-    paths = write_runs(results, args.out, top, figures=not args.no_figures)
+    paths = write_runs(results, args.out, top, figures=not args.no_figures, drawer=drawer)
     if args.json:  # the first run's summary, with the top-level keys (runs, files) over it
         top_written = json.loads(paths["summary.json"].read_text())
         first_written = json.loads(paths[f"{names[0]}/summary.json"].read_text())

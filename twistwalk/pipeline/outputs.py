@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BYTES_PER_SAMPLE",
+    "FigureDrawer",
     "OutputDirError",
     "check_output_dir",
     "check_output_file",
@@ -44,6 +45,7 @@ __all__ = [
     "planned_files",
     "remove_owned",
     "run_files",
+    "write_npz",
     "write_outputs",
     "write_runs",
 ]
@@ -96,19 +98,6 @@ def _atomic_write(path: Path, write: Callable[[Any], None], binary: bool) -> Non
         raise
 
 
-def _atomic_figure(path: Path, draw: Callable[[Path], Any]) -> Path:
-    """Draw a figure into a temporary ``.png`` next to ``path``, then rename it over."""
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        draw(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if tmp.exists():
-            tmp.unlink()
-        raise
-    return path
-
-
 def _owned_files(out: Path) -> list[str] | None:
     """Return the "files" of an earlier ``out/summary.json`` (None if there is none)."""
     path = out / "summary.json"
@@ -152,11 +141,14 @@ def check_output_dir(
     for rel in files:
         p = out / rel
         if p.exists() and p.is_dir():
-            raise OutputDirError(f"{flag} {name!r}: {rel!r} is a directory; remove it or "
-                                 f"choose another {flag}")
+            raise OutputDirError(
+                f"{flag} {name!r}: {rel!r} is a directory; remove it or choose another {flag}"
+            )
         if p.parent.is_dir() and p.parent != out and not _writable(p.parent):
-            raise OutputDirError(f"{flag} {name!r}: {str(p.parent)!r} is not writable; "
-                                 f"choose a writable directory with {flag}")
+            raise OutputDirError(
+                f"{flag} {name!r}: {str(p.parent)!r} is not writable; "
+                f"choose a writable directory with {flag}"
+            )
     earlier = [rel for rel in ["summary.json", *files] if (out / rel).exists()]
     if earlier and not overwrite:
         raise OutputDirError(
@@ -187,6 +179,37 @@ def remove_owned(out: str | Path, files: Sequence[str] = ()) -> list[str]:
     return removed
 
 
+#: An array of ``run.npz`` is deflated when a trial on its first bytes
+#: (:data:`_TRIAL_BYTES`, fast zlib level 1) shrinks to at most this fraction, else
+#: stored: the recorded floats hardly compress (the featured run's 30 MB to 24.5 MB
+#: in 1.2 s, all arrays deflated; 27.2 MB in 0.2 s so).
+_DEFLATE_BELOW = 0.75
+_TRIAL_BYTES = 1 << 16
+
+
+def write_npz(fh: Any, arrays: Mapping[str, np.ndarray]) -> None:
+    """Write ``arrays`` as an ``.npz`` (what :func:`numpy.savez` writes) to a binary file.
+
+    Each member ``<name>.npy`` holds :func:`numpy.lib.format.write_array`'s bytes;
+    it is deflated (zlib's default level, as :func:`numpy.savez_compressed`) when
+    it compresses well (:data:`_DEFLATE_BELOW`), stored otherwise. :func:`numpy.load`
+    reads both alike: the arrays are the same whichever way a member is kept.
+    """
+    import io
+    import zipfile
+    import zlib
+
+    with zipfile.ZipFile(fh, mode="w", allowZip64=True) as zf:
+        for name, value in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+            data = buf.getbuffer()
+            trial = data[:_TRIAL_BYTES]
+            small = len(zlib.compress(trial, 1)) <= _DEFLATE_BELOW * len(trial)
+            method = zipfile.ZIP_DEFLATED if small else zipfile.ZIP_STORED
+            zf.writestr(f"{name}.npy", data, compress_type=method)
+
+
 def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return obj.item()
@@ -200,12 +223,20 @@ def _write_json(path: Path, obj: Any) -> None:
     _atomic_write(path, lambda fh: fh.write(text + "\n"), False)
 
 
-def _figure_jobs(result: ScenarioResult, out: Path) -> list[tuple[str, Any, Path, dict]]:
-    """Return the figures of a run: ``(name, record, path, keyword arguments)`` each."""
-    from twistwalk.viz.plots import FIGURES
+#: The figures in the order they are sent to the workers: the longest first, so that
+#: the workers end together (measured on the featured run).
+_LONGEST_FIRST = (
+    "phase_portraits.png", "torques.png", "convergence_joint1.png", "feet_velocities.png",
+    "contact_forces.png", "stick_diagram.png", "feet_heights.png",
+)  # fmt: skip
+
+
+def _figure_jobs(result: ScenarioResult) -> list[tuple[str, dict[str, np.ndarray], dict]]:
+    """Return the figures of a run: ``(name, the arrays it reads, keyword arguments)`` each."""
+    from twistwalk.viz.plots import FIGURE_KEYS, FIGURES
 
     jobs = []
-    for name in FIGURES:
+    for name in sorted(FIGURES, key=lambda n: _LONGEST_FIRST.index(n)):
         kwargs: dict[str, Any] = {}
         if name in ("stick_diagram.png", "phase_portraits.png"):
             kwargs = {"fall_time_s": result.summary["fall_time_s"]}
@@ -219,78 +250,196 @@ def _figure_jobs(result: ScenarioResult, out: Path) -> list[tuple[str, Any, Path
                 else None,
             }
         # the figures show the run up to the sample that detected a fall (the metrics' part)
-        jobs.append((name, result.run, out / name, kwargs))
+        arrays = {key: np.asarray(result.run[key]) for key in FIGURE_KEYS[name]}
+        jobs.append((name, arrays, kwargs))
     return jobs
 
 
-#: The figure jobs of the running :func:`_draw_figures` (read by forked workers by index).
-_JOBS: list[tuple[str, Any, Path, dict]] = []
+def _draw_png(job: tuple[str, Mapping[str, np.ndarray], dict]) -> bytes:
+    """Draw one figure job; return its PNG bytes."""
+    import io
 
-
-def _draw(job: tuple[str, Any, Path, dict]) -> Path:
     from twistwalk.viz.plots import FIGURES
 
-    name, run, path, kwargs = job
-    return _atomic_figure(path, lambda p: FIGURES[name](run, p, **kwargs))
+    name, arrays, kwargs = job
+    buf = io.BytesIO()
+    FIGURES[name](arrays, buf, **kwargs)
+    return buf.getvalue()
 
 
-def _draw_job(i: int) -> Path:
-    return _draw(_JOBS[i])
+def _warm_up_jobs() -> list[tuple[str, dict[str, np.ndarray], dict]]:
+    """Return a small figure job: matplotlib imported, its fonts, mathtext and legends used."""
+    t = np.linspace(0.0, 1.0, 8)
+    wave = np.exp(-np.outer(t, np.arange(1, 7)))
+    arrays = {"time_s": t, "e1": wave, "e2": wave, "impact_times_s": np.array([0.5]),
+              "external_force_world_N": np.zeros((8, 2))}  # fmt: skip
+    return [("convergence_joint1.png", arrays, {"epsilon": 0.1})]
 
 
-def _draw_figures(jobs: list[tuple[str, Any, Path, dict]]) -> list[Path]:
-    """Draw the figure jobs, in forked worker processes when there are cores to share.
+#: The worker's share of the cores (a semaphore), set by :func:`_start_worker`.
+_SLOTS: Any = None
 
-    Each figure is drawn by the same code in a process of its own (Linux ``fork``:
-    the records are not copied), so the pictures are the ones drawn serially;
-    without ``fork`` (or with one core, or one figure) they are drawn here.
+
+def _start_worker(slots: Any, warm_up: bool) -> None:
+    """Start a figure worker: keep ``slots``, draw :func:`_warm_up_jobs` in one (``warm_up``).
+
+    The warm-up imports matplotlib and uses its fonts, mathtext and legends while the
+    runs simulate. A failure in it is ignored (a failing initializer would make the
+    pool start workers forever); the same failure shows in the figure jobs.
     """
-    import multiprocessing as mp
+    global _SLOTS
+    _SLOTS = slots
+    if not warm_up:
+        return
+    with slots:
+        try:
+            for job in _warm_up_jobs():
+                _draw_png(job)
+        except Exception:  # noqa: BLE001 - a warm-up only, see above
+            return
+
+
+def _draw_png_in_slot(job: tuple[str, Mapping[str, np.ndarray], dict]) -> bytes:
+    """Draw one figure job in a worker, in one of the slots (:class:`FigureDrawer`)."""
+    with _SLOTS:
+        return _draw_png(job)
+
+
+def _cores() -> int:
     import os
 
-    workers = min(len(jobs), os.cpu_count() or 1)
-    if workers < 2 or "fork" not in mp.get_all_start_methods():
-        return [_draw(job) for job in jobs]
-    global _JOBS
-    _JOBS = jobs
-    try:
-        with mp.get_context("fork").Pool(workers) as pool:
-            return pool.map(_draw_job, range(len(jobs)), chunksize=1)
-    finally:
-        _JOBS = []
+    return os.cpu_count() or 1
 
 
-def _write_figures(result: ScenarioResult, out: Path) -> dict[str, Path]:
-    jobs = _figure_jobs(result, out)
-    return dict(zip([j[0] for j in jobs], _draw_figures(jobs), strict=True))
+class FigureDrawer:
+    """Draw the figures of runs in worker processes, from the moment each run is done.
+
+    Made before the simulations, it forks one worker per core (Linux ``fork``),
+    which import matplotlib and draw a small figure meanwhile (``warm_up``). Until
+    this process waits for the figures (:meth:`pngs`) it keeps one core: one
+    worker fewer draws at a time (on 2 cores, the simulation keeps its own).
+    :meth:`submit` sends a run's figure jobs (only the arrays each figure reads,
+    the longest figures first) and :meth:`pngs` waits for their PNG bytes. Without
+    ``fork`` or with one core no worker is started: :meth:`pngs` draws them here.
+    The bytes are the same either way (the same code draws them). Use it as a
+    context manager (the workers end with it).
+    """
+
+    def __init__(self, workers: int | None = None, warm_up: bool = True) -> None:
+        import multiprocessing as mp
+
+        n = _cores() if workers is None else int(workers)
+        self._pool = self._held = None
+        if n >= 2 and "fork" in mp.get_all_start_methods():
+            ctx = mp.get_context("fork")
+            slots = ctx.BoundedSemaphore(n)
+            slots.acquire()  # this process's core, until it waits for the figures
+            self._held = slots
+            self._pool = ctx.Pool(n, initializer=_start_worker, initargs=(slots, warm_up))
+        self._jobs: dict[str, list[tuple[str, Any]]] = {}
+
+    def _release(self) -> None:
+        """Give this process's slot to the workers (it waits for them now)."""
+        if self._held is not None:
+            self._held.release()
+            self._held = None
+
+    @property
+    def parallel(self) -> bool:
+        """Whether worker processes draw the figures."""
+        return self._pool is not None
+
+    def submitted(self, key: str) -> bool:
+        """Whether the figures of run ``key`` were submitted."""
+        return key in self._jobs
+
+    def submit(self, key: str, result: ScenarioResult) -> None:
+        """Start drawing the figures of ``result`` (run ``key``; submitted once)."""
+        jobs = _figure_jobs(result)
+        if self._pool is None:
+            self._jobs[key] = [(job[0], job) for job in jobs]
+        else:
+            self._jobs[key] = [
+                (job[0], self._pool.apply_async(_draw_png_in_slot, (job,))) for job in jobs
+            ]
+
+    def pngs(self, key: str) -> dict[str, bytes]:
+        """Wait for the figures of run ``key``; their PNG bytes by file name (FIGURES order)."""
+        from twistwalk.viz.plots import FIGURES
+
+        self._release()
+        done = {
+            name: _draw_png(job) if self._pool is None else job.get()
+            for name, job in self._jobs.pop(key)
+        }
+        return {name: done[name] for name in FIGURES}
+
+    def close(self) -> None:
+        """End the workers (at once: a job still running is dropped)."""
+        self._release()
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+    def __enter__(self) -> FigureDrawer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _write_pngs(pngs: Mapping[str, bytes], out: Path) -> dict[str, Path]:
+    """Write PNG bytes into ``out`` by file name (atomic writes); the paths."""
+    for name, data in pngs.items():
+        _atomic_write(out / name, lambda fh, data=data: fh.write(data), True)
+    return {name: out / name for name in pngs}
 
 
 def write_outputs(
     result: ScenarioResult,
     out_dir: str | Path,
-    figures: bool | dict[str, Path] = True,
+    figures: bool | Mapping[str, bytes] = True,
     comparison: dict[str, Any] | None = None,
 ) -> dict[str, Path]:
     """Write ``summary.json``, ``run.npz`` and the figures into ``out_dir``; return the paths.
 
-    ``figures``: True draws them, False none; a dict names figures already drawn
-    (by :func:`write_runs`, which draws every run's at once).
+    ``figures``: True draws them (:class:`FigureDrawer`), False none; a mapping
+    gives their PNG bytes by file name, drawn already (:meth:`FigureDrawer.pngs`).
 
     ``run.npz`` holds the whole recording, with ``post_fall`` marking the
     samples simulated after a detected fall (excluded from every metric).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = _write_figures(result, out) if figures is True else dict(figures or {})
+    if figures is True:
+        with FigureDrawer(workers=min(_cores(), len(_LONGEST_FIRST)), warm_up=False) as drawer:
+            drawer.submit("run", result)
+            npz = _write_run_npz(result, out)  # while the figures are drawn
+            figures = drawer.pngs("run")
+    else:
+        npz = _write_run_npz(result, out)
+    return {**_write_run_rest(result, out, figures or {}, comparison), "run.npz": npz}
+
+
+def _write_run_npz(result: ScenarioResult, out: Path) -> Path:
+    """Write the run's ``run.npz`` into ``out``; its path."""
+    arrays = result.run_full.to_npz_dict()
+    arrays["post_fall"] = result.post_fall
+    _atomic_write(out / "run.npz", lambda fh: write_npz(fh, arrays), True)
+    return out / "run.npz"
+
+
+def _write_run_rest(
+    result: ScenarioResult, out: Path, pngs: Mapping[str, bytes], comparison: dict | None
+) -> dict[str, Path]:
+    """Write the figures' PNG bytes and then ``summary.json`` (its "files" with run.npz)."""
+    paths = _write_pngs(pngs, out)
     summary = dict(result.summary)
     if comparison is not None:
         summary["comparison"] = comparison
     summary["files"] = sorted(["summary.json", "run.npz", *paths])
-    arrays = result.run_full.to_npz_dict()
-    arrays["post_fall"] = result.post_fall
-    _atomic_write(out / "run.npz", lambda fh: np.savez_compressed(fh, **arrays), True)
     _write_json(out / "summary.json", summary)
-    paths["run.npz"] = out / "run.npz"
     paths["summary.json"] = out / "summary.json"
     return paths
 
@@ -300,6 +449,7 @@ def write_runs(
     out_dir: str | Path,
     top: dict[str, Any],
     figures: bool = True,
+    drawer: FigureDrawer | None = None,
 ) -> dict[str, Path]:
     """Write every run into ``out_dir/<name>/`` and ``out_dir/summary.json`` (``top`` + files).
 
@@ -307,22 +457,31 @@ def write_runs(
     verdict and fall) and ``"files"``, the manifest of every file written
     (relative to ``out_dir``), which ``--overwrite`` removes. Returns the
     paths by relative name.
+
+    ``drawer``: the :class:`FigureDrawer` that the runs were submitted to as they
+    ended (the runs not submitted are submitted here); None: one is made here.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {}
-    drawn: dict[str, dict[str, Path]] = {name: {} for name in results}
-    if figures:  # every run's figures at once, in parallel
-        jobs = [(name, job) for name, res in results.items()
-                for job in _figure_jobs(res, out / name)]  # fmt: skip
-        for name in results:
+    own = drawer is None and figures
+    if own:
+        drawer = FigureDrawer(workers=min(_cores(), len(_LONGEST_FIRST)), warm_up=False)
+    try:
+        if figures:  # every run's figures at once, in parallel
+            for name, res in results.items():
+                if not drawer.submitted(name):
+                    drawer.submit(name, res)
+        for name, res in results.items():  # while the figures are drawn
             (out / name).mkdir(parents=True, exist_ok=True)
-        done = _draw_figures([job for _, job in jobs])
-        for (name, job), path in zip(jobs, done, strict=True):
-            drawn[name][job[0]] = path
-    for name, res in results.items():
-        for rel, p in write_outputs(res, out / name, figures=drawn[name]).items():
-            paths[f"{name}/{rel}"] = p
+            paths[f"{name}/run.npz"] = _write_run_npz(res, out / name)
+        for name, res in results.items():
+            pngs = drawer.pngs(name) if figures else {}
+            for rel, p in _write_run_rest(res, out / name, pngs, None).items():
+                paths[f"{name}/{rel}"] = p
+    finally:
+        if own:
+            drawer.close()
     summary = dict(top)
     summary["runs"] = {
         name: {
