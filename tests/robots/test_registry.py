@@ -44,15 +44,21 @@ def test_biped7_description_is_the_one_the_model_uses():
     np.testing.assert_array_equal(relabel(q), robot.relabel_matrix @ q)
 
 
-def test_rabbit_description_matches_its_model():
+def test_rabbit_description_is_the_one_its_model_uses():
     from twistwalk.hzd import model as hzd_model
 
     robot = get_robot("rabbit")
     assert hzd_model.JOINT_NAMES == robot.joints
     assert hzd_model.FOOT_FRAMES == robot.contact_frames
-    assert hzd_model.STANCE_COORDS == robot.stance_coordinates
     np.testing.assert_array_equal(hzd_model.RELABEL, robot.relabel_matrix)
+    pm = hzd_model.RabbitModel().pin_model  # the joint order Pinocchio reads from the URDF
+    assert [pm.names[j] for j in range(2, pm.njoints)] == list(robot.joints)
+    assert all(pm.existFrame(f) for f in robot.contact_frames)
     assert robot.unactuated_stance == ("pitch_torso",)
+    # the relabelling swaps the legs' joint pairs and keeps the torso pitch
+    names = robot.stance_coordinates
+    swapped = [names[i] for i in np.argmax(robot.relabel_matrix, axis=1)]
+    assert swapped == ["pitch_torso", "swing_hip", "swing_knee", "stance_hip", "stance_knee"]
 
 
 def test_an_unknown_robot_says_so_in_one_line():

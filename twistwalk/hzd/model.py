@@ -45,25 +45,17 @@ import numpy as np
 import pinocchio as pin
 
 from twistwalk.errors import ModelError, ShapeError
+from twistwalk.robots.declarations import RABBIT
 
 GRAVITY_M_S2 = 9.81
 #: Joint names of the floating model, in Pinocchio's (and ``q_e[3:]``'s) order.
-JOINT_NAMES = ("left_hip", "left_knee", "right_hip", "right_knee")
+JOINT_NAMES: tuple[str, ...] = RABBIT.joints
 #: Point-foot frames of the URDF.
-FOOT_FRAMES = ("left_foot_point", "right_foot_point")
+FOOT_FRAMES: tuple[str, ...] = RABBIT.contact_frames
 #: Stance-model coordinate names.
-STANCE_COORDS = ("pitch_torso", "stance_hip", "stance_knee", "swing_hip", "swing_knee")
+STANCE_COORDS: tuple[str, ...] = RABBIT.stance_coordinates
 #: Relabelling at impact in stance coordinates (old swing leg becomes the stance leg).
-RELABEL = np.array(
-    [
-        [1, 0, 0, 0, 0],
-        [0, 0, 0, 1, 0],
-        [0, 0, 0, 0, 1],
-        [0, 1, 0, 0, 0],
-        [0, 0, 1, 0, 0],
-    ],
-    dtype=float,
-)
+RELABEL = np.array(RABBIT.relabel, dtype=float)
 #: Row vector c with theta = c @ q_s (valid when femur and tibia have equal lengths).
 THETA_ROW = np.array([1.0, 1.0, 0.5, 0.0, 0.0])
 #: Input matrix of the stance model: torques of (stance hip, stance knee, swing hip, swing knee).
