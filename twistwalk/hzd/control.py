@@ -24,7 +24,7 @@ Poincaré map (:mod:`twistwalk.hzd.poincare`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -40,7 +40,12 @@ from twistwalk.control.twisting import (
 )
 from twistwalk.errors import ParameterError
 from twistwalk.hzd.feasible import PointFootLimits, project_outputs
-from twistwalk.hzd.outputs import VirtualConstraints, decoupling, push_disturbance
+from twistwalk.hzd.outputs import (
+    LandingCorrection,
+    VirtualConstraints,
+    decoupling,
+    push_disturbance,
+)
 from twistwalk.hzd.stance import StanceModel
 
 #: Laws of :class:`RabbitControlSettings`.
@@ -110,6 +115,9 @@ class ControlSample:
         Outcome of the projection (UNCHANGED without one).
     reaction_n : numpy.ndarray
         Predicted ground reaction (F_x, F_z) at the applied ``v`` (no push).
+    correction_rad, correction_rate_rad_s : numpy.ndarray
+        The landing correction ``h_c`` and its rate (zero without one): ``y_rad +
+        correction_rad`` is the error from the designed surface.
     """
 
     torque_n_m: np.ndarray
@@ -122,6 +130,8 @@ class ControlSample:
     phase: float
     status: ProjectionStatus
     reaction_n: np.ndarray
+    correction_rad: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    correction_rate_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
 
 class OutputController:
@@ -143,6 +153,36 @@ class OutputController:
         self.stance = stance
         self.constraints = constraints
         self.settings = settings
+        #: The landing correction in force (None: the designed surface).
+        self.correction: LandingCorrection | None = None
+
+    def update_at_landing(self, q, v, blend_phase: float) -> LandingCorrection:
+        """Deform the constraints so that the outputs vanish at ``(q, v)`` (the landing).
+
+        ``h_c`` starts at the measured ``y`` and ``dy/dtheta`` and vanishes ``blend_phase``
+        (a fraction of the step's phase span, in (0, 1]) later. Stays in force until
+        :meth:`clear_correction` or the next update.
+        """
+        if not 0.0 < float(blend_phase) <= 1.0:
+            raise ParameterError(f"blend_phase={blend_phase} must be in (0, 1]")
+        out = self.constraints.evaluate(q, v)
+        if not out.theta_dot_rad_s > 0.0:
+            raise ParameterError(
+                f"theta_dot={out.theta_dot_rad_s:.4g} rad/s at the landing: the phase must "
+                "advance for the constraints to be updated"
+            )
+        th = out.theta_rad
+        self.correction = LandingCorrection(
+            out.y_rad,
+            out.dy_rad_s / out.theta_dot_rad_s,
+            th,
+            th + float(blend_phase) * self.constraints.delta_theta_rad,
+        )
+        return self.correction
+
+    def clear_correction(self) -> None:
+        """Return to the designed surface."""
+        self.correction = None
 
     def law(self, y, dy) -> np.ndarray:
         """Return the output accelerations ``v`` asked by the twisting law."""
@@ -156,7 +196,11 @@ class OutputController:
     def control(self, q, v) -> ControlSample:
         """Evaluate the controller at the measured stance state ``(q, v)``."""
         terms = self.stance.terms(q, v)
-        out = self.constraints.evaluate(q, v)
+        out = self.constraints.evaluate(q, v, self.correction)
+        hc, hc_rate = np.zeros(4), np.zeros(4)
+        if self.correction is not None:
+            c0, c1, _ = self.correction.offset(out.theta_rad)
+            hc, hc_rate = c0, c1 * out.theta_dot_rad_s
         dec = decoupling(terms, out)
         v_cmd = self.law(out.y_rad, out.dy_rad_s)
         status, v_app = ProjectionStatus.UNCHANGED, v_cmd
@@ -174,6 +218,8 @@ class OutputController:
             phase=out.phase,
             status=status,
             reaction_n=dec.reaction_gain @ v_app + dec.reaction_offset,
+            correction_rad=hc,
+            correction_rate_rad_s=hc_rate,
         )
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from twistwalk.errors import EngineUnavailableError
 from twistwalk.hzd.mjcf import RabbitMujocoOptions, check_rabbit_mjcf, rabbit_mjcf
-from twistwalk.hzd.model import RELABEL
+from twistwalk.hzd.model import RELABEL, THETA_ROW
 from twistwalk.hzd.simulate import HipPush, HybridEngine, StepLog, WalkResult
 
 #: Lift-off: the stance foot without contact force for this long (s).
@@ -31,6 +31,12 @@ SLIP_SPEED_M_S = 0.05
 #: The landing: no slip check in the first LANDING_S of a step, while MuJoCo's soft contact
 #: resolves the impact (it takes a few contact time constants).
 LANDING_S = 0.03
+#: The landing is over when the new stance foot slides slower than this (m/s).
+LANDING_REST_M_S = 0.01
+#: The constraints are updated only while the measured phase advances faster than this.
+LANDING_THETA_DOT_MIN = 0.1
+#: Default blend of the landing correction back to the design (fraction of the phase).
+LANDING_BLEND_PHASE = 0.3
 
 
 def _import_mujoco():
@@ -134,17 +140,44 @@ def _fall_reason(r: _Robot, engine: HybridEngine, t, t0, no_contact_s) -> str:
     return ""
 
 
+class _Landing:
+    """The update of the virtual constraints at a landing (see the module's docstring)."""
+
+    def __init__(self, ctl, blend_phase: float | None) -> None:
+        self.ctl, self.blend, self.active = ctl, blend_phase, False
+
+    def start(self) -> None:
+        self.active = self.blend is not None
+
+    def before_control(self, r: _Robot, x, t_in_step: float) -> None:
+        """Re-anchor the correction on ``x`` until the new stance foot is at rest."""
+        if not self.active:
+            return
+        rest = (
+            abs(r.foot_velocity_x(r.stance)) < LANDING_REST_M_S and r.foot_force(r.stance)[1] > 0.0
+        )
+        if float(THETA_ROW @ x[5:]) > LANDING_THETA_DOT_MIN:
+            self.ctl.update_at_landing(x[:5], x[5:], self.blend)
+        if rest or t_in_step >= LANDING_S:
+            self.active = False
+
+
 def run_mujoco(
     engine: HybridEngine,
     x0,
     steps: int,
     push: HipPush | None = None,
     options: RabbitMujocoOptions | None = None,
+    landing_blend_phase: float | None = LANDING_BLEND_PHASE,
 ) -> WalkResult:
     """Walk ``steps`` steps in MuJoCo from the stance state ``x0`` (left leg in stance).
 
     The controller, the time step ``dt`` and the fall thresholds are the hybrid engine's;
     ``options`` sets the contact (default: time constant 5 ms, friction 0.7).
+    ``landing_blend_phase``: at every landing the virtual constraints are updated on the
+    measured state and blend back to the design over this fraction of the step's phase
+    (None: no update, the outputs' landing error goes to the twisting law). The logged
+    ``y_rad`` / ``dy_rad_s`` are the errors from the *designed* surface either way.
     """
     mujoco = _import_mujoco()
     options = (
@@ -161,15 +194,18 @@ def run_mujoco(
     logs, t, reason, no_contact = [], 0.0, "", 0.0
     rec = _new_log(0.0, float(r.d.site_xpos[r.site["left"]][0]))
     ctl, dt, tdmin = engine.controller, engine.settings.dt_s, engine.settings.touchdown_min_x_m
+    ctl.clear_correction()
+    landing = _Landing(ctl, landing_blend_phase)
     while len(logs) < steps and not reason:
         x = r.stance_state()
+        landing.before_control(r, x, t - rec["t0"])
         c = ctl.control(x[:5], x[5:])
         r.set_torque(c.torque_n_m)
         for key, val in (
             ("t", t),
             ("x", x),
-            ("y", c.y_rad),
-            ("dy", c.dy_rad_s),
+            ("y", c.y_rad + c.correction_rad),
+            ("dy", c.dy_rad_s + c.correction_rate_rad_s),
             ("u", c.torque_n_m),
             ("F", r.foot_force(r.stance)),
             ("st", int(c.status)),
@@ -194,7 +230,9 @@ def run_mujoco(
             logs.append(_close(rec, t, True))
             r.stance = swing
             rec = _new_log(t, float(r.d.site_xpos[r.site[swing]][0]))
+            landing.start()
     if reason:
         logs.append(_close(rec, t, False))
+    ctl.clear_correction()
     final = r.stance_state()
     return WalkResult(tuple(logs), bool(reason), reason, final)

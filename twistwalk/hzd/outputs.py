@@ -53,6 +53,56 @@ class OutputState:
 
 
 @dataclass(frozen=True)
+class LandingCorrection:
+    """A deformation ``h_c(theta)`` of the constraints that starts on the measured state.
+
+    The update of the virtual constraints at impact (Morris & Grizzle, IEEE TAC 2009;
+    Westervelt et al., *Feedback Control of Dynamic Bipedal Robot Locomotion*, 2007): where
+    the landing does not put the robot on the surface ``q_a = h_d(theta)`` (a soft contact
+    lets the joints move during its few milliseconds), the outputs are measured from
+    ``h_d + h_c`` instead, with ``h_c`` the cubic in ``theta`` that equals the measured
+    error ``y+`` with the slope ``dy+/dtheta`` at ``theta_start`` and vanishes with zero
+    slope at ``theta_end``; beyond it the designed surface is back. ``y = 0`` and
+    ``dy = 0`` at the update, so the twisting law does not slam the torques.
+
+    Attributes
+    ----------
+    offset_rad, slope_rad : numpy.ndarray
+        ``h_c`` and ``dh_c/dtheta`` at ``theta_start_rad`` (4 each).
+    theta_start_rad, theta_end_rad : float
+        Where the deformation starts and where it has vanished (``end > start``).
+    """
+
+    offset_rad: np.ndarray
+    slope_rad: np.ndarray
+    theta_start_rad: float
+    theta_end_rad: float
+
+    def __post_init__(self) -> None:
+        for name in ("offset_rad", "slope_rad"):
+            a = np.array(getattr(self, name), dtype=float)
+            if a.shape != (4,) or not np.all(np.isfinite(a)):
+                raise ParameterError(f"{name} must be four finite numbers, got {a!r}")
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
+        if not float(self.theta_end_rad) > float(self.theta_start_rad):
+            raise ParameterError("theta_end_rad must exceed theta_start_rad")
+
+    def offset(self, theta: float):
+        """``(h_c, dh_c/dtheta, d2h_c/dtheta2)`` at ``theta`` (4 each; zero past the end)."""
+        span = float(self.theta_end_rad - self.theta_start_rad)
+        sig = (float(theta) - self.theta_start_rad) / span
+        if sig >= 1.0:
+            z = np.zeros(4)
+            return z, z, z
+        a, m = self.offset_rad, self.slope_rad * span
+        p0, p1 = 2 * sig**3 - 3 * sig**2 + 1, sig**3 - 2 * sig**2 + sig
+        d0, d1 = 6 * sig**2 - 6 * sig, 3 * sig**2 - 4 * sig + 1
+        dd0, dd1 = 12 * sig - 6, 6 * sig - 4
+        return a * p0 + m * p1, (a * d0 + m * d1) / span, (a * dd0 + m * dd1) / span**2
+
+
+@dataclass(frozen=True)
 class VirtualConstraints:
     """``q_a = h_d(theta)``: Bézier virtual constraints of a gait.
 
@@ -94,16 +144,23 @@ class VirtualConstraints:
         s = (theta - self.theta_plus_rad) / self.delta_theta_rad
         return phase_functions(self.alpha_rad, self.theta_plus_rad, self.delta_theta_rad, s)
 
-    def evaluate(self, q, v) -> OutputState:
-        """Return the outputs and their Jacobian at the stance state ``(q, v)``."""
+    def evaluate(self, q, v, correction: LandingCorrection | None = None) -> OutputState:
+        """Return the outputs and their Jacobian at the stance state ``(q, v)``.
+
+        With ``correction`` the outputs are taken from the deformed surface
+        ``q_a = h_d(theta) + h_c(theta)`` (see :class:`LandingCorrection`).
+        """
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         theta, dtheta = float(THETA_ROW @ q), float(THETA_ROW @ v)
         qd, sg, sgp = self.surface(theta)
-        hd1, hd2 = sg[1:], sgp[1:]
+        qd, hd1, hd2 = qd[1:], sg[1:], sgp[1:]
+        if correction is not None:
+            c0, c1, c2 = correction.offset(theta)
+            qd, hd1, hd2 = qd + c0, hd1 + c1, hd2 + c2
         H = _SELECT - np.outer(hd1, THETA_ROW)
         return OutputState(
-            y_rad=q[1:] - qd[1:],
+            y_rad=q[1:] - qd,
             dy_rad_s=H @ v,
             H=H,
             curvature_rad_s2=hd2 * dtheta**2,
