@@ -9,6 +9,15 @@ period. The push is applied at the hip (``mj_applyFT``). A step ends when the sw
 sphere touches the ground past mid-step (phase ``s > 0.5``): the legs swap roles and the
 controller's clock restarts; MuJoCo's contact resolves the impact itself (no impact map).
 
+The landing: the soft contact needs several milliseconds to stop the new stance foot, and
+the joints keep moving meanwhile, so every landing leaves an output error of about
+0.035 rad that the rigid impact map would not. Fed to the twisting law, that error made it
+saturate the point-foot projection exactly while the pinned model's force prediction does
+not hold, and the foot slid (docs/rabbit.md, issue #22). By default the virtual constraints
+are therefore updated at the landing (:meth:`OutputController.update_at_landing`): until
+the new stance foot is at rest they are re-anchored on the measured state every sample,
+then the deformation blends back to the design over ``landing_blend_phase`` of the step.
+
 Falls: the hip below the height, the torso pitched beyond the bound, a step longer than
 the limit (the hybrid engine's thresholds), the stance foot without contact for 20 ms
 (lift-off), the stance foot sliding faster than 0.05 m/s after the landing's first 30 ms
