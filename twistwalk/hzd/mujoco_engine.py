@@ -133,7 +133,8 @@ def _close(rec: dict, t: float, touchdown: bool) -> StepLog:
     )
 
 
-def _fall_reason(r: _Robot, engine: HybridEngine, t, t0, no_contact_s) -> str:
+def _fall_reason(r: _Robot, engine: HybridEngine, t, t0, no_contact_s, touchdown=False) -> str:
+    """Return the fall, if any (at a ``touchdown`` sample the old stance foot may leave)."""
     st = engine.settings
     hip_z, pitch = float(r.d.qpos[1]), float(r.d.qpos[2])
     if hip_z < st.hip_height_min_m:
@@ -144,6 +145,8 @@ def _fall_reason(r: _Robot, engine: HybridEngine, t, t0, no_contact_s) -> str:
         return f"step did not end within {st.step_time_max_s} s (t={t:.4f} s)"
     if no_contact_s > LIFT_OFF_S:
         return f"stance foot lifted off for {no_contact_s:.3f} s at t={t:.4f} s"
+    if touchdown:
+        return ""
     if t - t0 > LANDING_S and abs(r.foot_velocity_x(r.stance)) > SLIP_SPEED_M_S:
         return f"stance foot slips at t={t:.4f} s"
     return ""
@@ -230,8 +233,9 @@ def run_mujoco(
             if (r.foot_force(r.stance)[1] <= 0.0)
             else 0.0
         )
-        reason = _fall_reason(r, engine, t, rec["t0"], no_contact)
-        if not reason and c.phase > 0.5 and r.foot_force(swing)[1] > 0.0:
+        touchdown = c.phase > 0.5 and r.foot_force(swing)[1] > 0.0
+        reason = _fall_reason(r, engine, t, rec["t0"], no_contact, touchdown)
+        if not reason and touchdown:
             gap = float(r.d.site_xpos[r.site[swing]][0] - r.d.site_xpos[r.site[r.stance]][0])
             if gap < tdmin:
                 reason = f"swing foot strikes the ground at x={gap:.3f} m"
