@@ -71,3 +71,17 @@ def test_mujoco_landing_stays_inside_the_point_foot_set(gait):
     assert np.abs(F[:, 0] / F[:, 1]).max() <= 0.6
     assert np.abs(s.torque_n_m).max() < 100.0
     assert np.mean(s.projection_status != 0) < 0.01
+
+
+def test_a_stiff_landing_is_not_a_slip_of_the_leaving_foot(gait):
+    """At the touchdown sample the impulse moves the old stance foot as it becomes the swing
+    foot; with a 2 ms contact that was reported as 'stance foot slips' at the switch."""
+    pytest.importorskip("mujoco")
+    from twistwalk.hzd.mjcf import RabbitMujocoOptions
+    from twistwalk.hzd.mujoco_engine import run_mujoco
+
+    engine, *_ = build_closed_loop(gait, RabbitScenario(poincare_steps=()))
+    opts = RabbitMujocoOptions(timeconst_s=0.002)
+    walk = run_mujoco(engine, orbit_post_impact_state(gait), 2, None, opts)
+    assert not walk.fell, walk.fall_reason
+    assert walk.completed_steps == 2
