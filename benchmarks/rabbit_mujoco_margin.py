@@ -4,7 +4,8 @@ Each cell: a gait (one ``.npz`` per collocation grid, from ``twistwalk optimize 
 rabbit --intervals N``), the hip push's forward force, MuJoCo's contact time constant and
 the initial output error. Per cell it walks the hybrid engine (the rigid reference; the
 contact time constant does not apply to it) and MuJoCo twice: without the update of the
-virtual constraints at the landings (the old coupling) and with it (the default). It
+virtual constraints at the landings (the landing's output error goes to the twisting
+law, as before issue #22) and with it (the default). It
 prints the steps walked, the fall reason, the worst settling time of the designed-surface
 error and the last step's duration (the orbit's period; the design's is 0.80 s).
 
