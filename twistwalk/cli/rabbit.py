@@ -176,13 +176,9 @@ def view_rabbit(args: argparse.Namespace) -> int:
 
 def _serve_rabbit(args: argparse.Namespace, motion: object, what: str) -> int:
     """Show ``motion`` on a live Meshcat server until Ctrl-C (or SIGTERM)."""
-    import signal
-    import threading
-    import time
-    import webbrowser
-
+    from twistwalk.cli.view import serve_until_stopped
     from twistwalk.hzd.view import build_rabbit_scene
-    from twistwalk.viz import MeshcatView, ViewerServerError
+    from twistwalk.viz import MeshcatView
 
     with MeshcatView(host=args.host) as view:
         for port in view.server.skipped_web_ports:
@@ -190,25 +186,5 @@ def _serve_rabbit(args: argparse.Namespace, motion: object, what: str) -> int:
         with view._answering():  # a silent server: one line, not a ZMQ traceback
             scene = build_rabbit_scene(view.vis, motion, fps=args.fps, speed=args.speed)
         print(f"{what}: {scene.n_frames} frames, {scene.animation_duration_s:.2f} s", flush=True)
-        print(f"Meshcat viewer: {view.url}", flush=True)
-        if not args.no_open:
-            webbrowser.open(view.url, new=2)
-
-        def _interrupt(signum: int, frame: object) -> None:
-            raise KeyboardInterrupt
-
-        main_thread = threading.current_thread() is threading.main_thread()
-        previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
-        try:
-            print("serving; press Ctrl-C to stop", flush=True)
-            while view.server.alive():
-                time.sleep(0.2)
-            raise ViewerServerError(
-                f"the meshcat server exited unexpectedly (code {view.server.process.poll()})"
-            )
-        except KeyboardInterrupt:
-            print("stopped", flush=True)
-        finally:
-            if main_thread:
-                signal.signal(signal.SIGTERM, previous)
+        serve_until_stopped(view, open_browser=not args.no_open)
     return 0

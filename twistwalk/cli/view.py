@@ -104,14 +104,9 @@ def _view_subject(args: argparse.Namespace, biped: object) -> tuple[object, str,
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    import signal
-    import threading
-    import time
-    import webbrowser
-
     from twistwalk.errors import ParameterError
     from twistwalk.model import load_biped
-    from twistwalk.viz import MeshcatView, ViewerServerError, export_html
+    from twistwalk.viz import MeshcatView, export_html
 
     if (args.run_dir is None) == (args.reference is None):
         raise ParameterError("'twistwalk view' needs exactly one of DIR or --reference FILE")
@@ -144,26 +139,42 @@ def _cmd_view(args: argparse.Namespace) -> int:
         )
         for line in falls:
             print(line, flush=True)
-        print(f"Meshcat viewer: {view.url}", flush=True)
-        if not args.no_open:
-            webbrowser.open(view.url, new=2)
-
-        def _interrupt(signum: int, frame: object) -> None:
-            raise KeyboardInterrupt
-
-        main_thread = threading.current_thread() is threading.main_thread()
-        previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
-        try:
-            # said inside the try: a Ctrl-C right after the line is caught like any other
-            print("serving; press Ctrl-C to stop", flush=True)
-            while view.server.alive():
-                time.sleep(0.2)
-            raise ViewerServerError(
-                f"the meshcat server exited unexpectedly (code {view.server.process.poll()})"
-            )
-        except KeyboardInterrupt:
-            print("stopped", flush=True)
-        finally:
-            if main_thread:
-                signal.signal(signal.SIGTERM, previous)
+        serve_until_stopped(view, open_browser=not args.no_open)
     return 0
+
+
+def serve_until_stopped(view: object, open_browser: bool) -> None:
+    """Print the viewer's URL (open it), then serve until Ctrl-C or SIGTERM.
+
+    Raises :class:`~twistwalk.viz.ViewerServerError` if the meshcat server dies.
+    """
+    import signal
+    import threading
+    import time
+    import webbrowser
+
+    from twistwalk.viz import ViewerServerError
+
+    print(f"Meshcat viewer: {view.url}", flush=True)  # type: ignore[attr-defined]
+    if open_browser:
+        webbrowser.open(view.url, new=2)  # type: ignore[attr-defined]
+
+    def _interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
+    server = view.server  # type: ignore[attr-defined]
+    try:
+        # said inside the try: a Ctrl-C right after the line is caught like any other
+        print("serving; press Ctrl-C to stop", flush=True)
+        while server.alive():
+            time.sleep(0.2)
+        raise ViewerServerError(
+            f"the meshcat server exited unexpectedly (code {server.process.poll()})"
+        )
+    except KeyboardInterrupt:
+        print("stopped", flush=True)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
