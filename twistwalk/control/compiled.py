@@ -70,6 +70,7 @@ from twistwalk.control.walking import LAWS, ControllerLog, WalkingController
 from twistwalk.errors import ModelError, ParameterError
 from twistwalk.model.biped import GRAVITY_M_S2
 from twistwalk.model.conventions import SIDES, stance_to_urdf_matrix
+from twistwalk.robots.declarations import BIPED7
 
 if TYPE_CHECKING:
     from twistwalk.model.biped import Biped
@@ -85,7 +86,8 @@ __all__ = [
 
 #: Solvers of the projection's QP (:class:`CompiledWalkingController`'s ``qp``).
 QP_SOLVERS = ("compiled", "daqp")
-_CORNERS = ("left_heel", "left_toe", "right_heel", "right_toe")
+#: The foot corners the kernels read, in the robot declaration's order.
+_CORNERS: tuple[str, ...] = BIPED7.contact_frames
 _CHECK_TOL = 1e-10
 #: Rows of the feasible set with the balance barrier's two (the kernel's buffers).
 _ROWS_MAX = N_SET_ROWS + len(DCM_ROWS)

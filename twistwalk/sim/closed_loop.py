@@ -25,8 +25,6 @@ if TYPE_CHECKING:
 
 __all__ = ["CompiledLoop"]
 
-_CORNERS = ("left_heel", "left_toe", "right_heel", "right_toe")
-
 
 def _why_not(run: _Run, on_step: Callable[..., object] | None) -> str | None:
     """Why the run cannot take the compiled loop (None: it can)."""
@@ -45,7 +43,7 @@ def _why_not(run: _Run, on_step: Callable[..., object] | None) -> str | None:
         inner = getattr(run.detector, "check", None)
         if getattr(inner, "stance_foot_tip_rad", None) is None or inner.ctl is not ctl:
             return "a user fall check (FallDetector.check) other than the stance-foot check"
-        if not set(_CORNERS) <= set(sim.contact_frames):
+        if not set(sim.biped.robot.contact_frames) <= set(sim.contact_frames):
             return "the stance-foot check needs the four foot corners as contacts"
     every = getattr(on_step, "every_n_steps", None) if on_step is not None else None
     if on_step is not None and not (isinstance(every, int) and every >= 1):
