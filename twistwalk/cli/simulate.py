@@ -333,6 +333,11 @@ def _add_simulate_controller(p: argparse.ArgumentParser) -> None:
         help="do not project (the paper's controller)",
     )
     _add_simulate_gains(p)
+    _add_simulate_balance(p)
+
+
+def _add_simulate_balance(p: argparse.ArgumentParser) -> None:
+    """Add the balance barrier, ZMP margin, initial error, tolerance and report flags."""
     bal = p.add_mutually_exclusive_group()
     bal.add_argument(
         "--dcm-barrier",
