@@ -101,12 +101,11 @@ def simulate_rabbit(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from twistwalk.cli.common import ExitCode, _number
-    from twistwalk.cli.robots import parser_defaults
+    from twistwalk.cli.robots import flags_given
     from twistwalk.errors import ParameterError
     from twistwalk.hzd.scenario import RabbitScenario, run_rabbit
 
-    defaults = parser_defaults(args._subparser)
-    given = {d for d, v in vars(args).items() if defaults.get(d) != v}
+    given = flags_given(args)
     out = args.out if "out" in given else RABBIT_OUT
     steps = _number("--steps", args.steps)
     if steps != int(steps) or steps < 1:

@@ -24,6 +24,7 @@ __all__ = [
     "UnsupportedRobotError",
     "add_robot_flag",
     "command_for",
+    "flags_given",
     "parser_defaults",
 ]
 
@@ -127,7 +128,7 @@ def command_for(command: str, args: argparse.Namespace) -> Callable[[argparse.Na
             f"{command} --robot {robot.name}: not available for this robot yet; {command} "
             f"runs for {', '.join(served)}"
         )
-    given = _flags_given(args, args._subparser)
+    given = flags_given(args)
     stray = sorted(given - set(runner.flags) - {"robot"})
     if stray:
         parser = args._subparser
@@ -151,9 +152,9 @@ def _flag(parser: argparse.ArgumentParser, dest: str) -> str:
     return "--" + dest.replace("_", "-")
 
 
-def _flags_given(args: argparse.Namespace, parser: argparse.ArgumentParser) -> set[str]:
-    """Destinations whose value differs from what an empty command line would give."""
-    defaults = parser_defaults(parser)
+def flags_given(args: argparse.Namespace) -> set[str]:
+    """Return the destinations whose value differs from what an empty command line gives."""
+    defaults = parser_defaults(args._subparser)
     return {
         dest
         for dest, value in vars(args).items()

@@ -117,20 +117,7 @@ def _new_log(t0: float, stance_x: float) -> dict:
 
 
 def _close(rec: dict, t: float, touchdown: bool) -> StepLog:
-    return StepLog(
-        start_s=rec["t0"],
-        stance_x_m=rec["x_m"],
-        t_s=np.array(rec["t"]),
-        x=np.array(rec["x"]).reshape(-1, 10),
-        y_rad=np.array(rec["y"]).reshape(-1, 4),
-        dy_rad_s=np.array(rec["dy"]).reshape(-1, 4),
-        torque_n_m=np.array(rec["u"]).reshape(-1, 4),
-        reaction_n=np.array(rec["F"]).reshape(-1, 2),
-        projection_status=np.array(rec["st"], dtype=np.int8),
-        end_s=float(t),
-        impact=None,
-        touchdown=touchdown,
-    )
+    return StepLog.from_record(rec, rec["t0"], rec["x_m"], t, None, touchdown)
 
 
 def _fall_reason(r: _Robot, engine: HybridEngine, t, t0, no_contact_s, touchdown=False) -> str:

@@ -146,6 +146,27 @@ class StepLog:
         """Step duration."""
         return self.end_s - self.start_s
 
+    @classmethod
+    def from_record(
+        cls, rec: dict, start_s: float, stance_x_m: float, end_s: float,
+        impact: PointImpact | None, touchdown: bool,
+    ) -> StepLog:  # fmt: skip
+        """Build the log of a step from its per-sample lists (keys t, x, y, dy, u, F, st)."""
+        return cls(
+            start_s=float(start_s),
+            stance_x_m=float(stance_x_m),
+            t_s=np.array(rec["t"]),
+            x=np.array(rec["x"]).reshape(-1, 10),
+            y_rad=np.array(rec["y"]).reshape(-1, 4),
+            dy_rad_s=np.array(rec["dy"]).reshape(-1, 4),
+            torque_n_m=np.array(rec["u"]).reshape(-1, 4),
+            reaction_n=np.array(rec["F"]).reshape(-1, 2),
+            projection_status=np.array(rec["st"], dtype=np.int8),
+            end_s=float(end_s),
+            impact=impact,
+            touchdown=touchdown,
+        )
+
 
 @dataclass(frozen=True)
 class WalkResult:
@@ -303,20 +324,7 @@ class HybridEngine:
             pass
         except _Fall as fall:
             reason = str(fall)
-        log = StepLog(
-            start_s=float(t0),
-            stance_x_m=float(stance_x_m),
-            t_s=np.array(rec["t"]),
-            x=np.array(rec["x"]).reshape(-1, 10),
-            y_rad=np.array(rec["y"]).reshape(-1, 4),
-            dy_rad_s=np.array(rec["dy"]).reshape(-1, 4),
-            torque_n_m=np.array(rec["u"]).reshape(-1, 4),
-            reaction_n=np.array(rec["F"]).reshape(-1, 2),
-            projection_status=np.array(rec["st"], dtype=np.int8),
-            end_s=float(t),
-            impact=impact,
-            touchdown=impact is not None,
-        )
+        log = StepLog.from_record(rec, t0, stance_x_m, t, impact, impact is not None)
         return log, x_next, reason
 
     def _impact(self, x) -> tuple[PointImpact, np.ndarray]:
