@@ -31,9 +31,11 @@ from twistwalk.campaign.errors import (
     MissingDependencyError,
     SpecError,
 )
+from twistwalk.campaign.robots import backend
 from twistwalk.campaign.runner import axis_options, model_scales, run_chunk, warm_worker
 from twistwalk.campaign.spec import CampaignSpec, RunSpec
 from twistwalk.campaign.store import ResultStore, peek_store
+from twistwalk.robots.registry import DEFAULT_ROBOT
 
 __all__ = ["CampaignSummary", "chunked", "connect", "default_chunk_size", "run_campaign"]
 
@@ -192,6 +194,10 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> tuple[A
 def _check_runs(runs: list[RunSpec]) -> None:
     """Build every run's ScenarioOptions (axes only) so bad values fail before any run."""
     from twistwalk.errors import ParameterError
+
+    if runs and runs[0].robot != DEFAULT_ROBOT:  # a spec's runs share one robot
+        backend(runs[0].robot).check_runs(runs)
+        return
     from twistwalk.pipeline import ScenarioOptions
 
     for run in runs:

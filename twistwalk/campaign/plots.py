@@ -19,6 +19,23 @@ def _pyplot() -> Any:
     return plt
 
 
+def _save(fig: Any, path: Path) -> Path:
+    """Save ``fig`` to a temporary file beside ``path`` and rename it (never half a figure)."""
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
 def _grid(table: dict, xs: list, ys: list, key: str) -> np.ndarray:
     out = np.full((len(ys), len(xs)), np.nan)
     for (x, y), cell in table.items():
@@ -65,8 +82,7 @@ def plot_heatmaps(cells: dict[str, dict], axes: tuple[str, ...], path: str | Pat
             if j == 0:
                 a.set_ylabel(axes[1] if len(axes) > 1 else "")
         fig.colorbar(im, ax=list(ax[i, :]), shrink=0.9, label=title)
-    path = Path(path)
-    fig.savefig(path, dpi=110)
+    path = _save(fig, Path(path))
     plt.close(fig)
     return path
 
@@ -97,7 +113,6 @@ def plot_recovery_boundary(bound: dict[str, list], axes: tuple[str, ...], path: 
     a.set_title("recovery boundary", fontsize=10)
     a.grid(alpha=0.3)
     a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    path = Path(path)
-    fig.savefig(path, dpi=110)
+    path = _save(fig, Path(path))
     plt.close(fig)
     return path

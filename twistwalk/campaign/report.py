@@ -237,11 +237,15 @@ def markdown_report(
     return "\n".join(lines) + "\n"
 
 
-def write_report(out_dir: str | Path, figures: bool = True) -> dict[str, Path]:
+def write_report(
+    out_dir: str | Path, figures: bool = True, robot: str | None = None
+) -> dict[str, Path]:
     """Redraw the report of the campaign stored in ``out_dir``; return the written paths.
 
     Writes ``report.md``, ``report.json`` (tables), ``results.csv`` and, with
-    ``figures``, ``heatmaps.png`` and ``recovery_boundary.png``.
+    ``figures``, ``heatmaps.png`` and ``recovery_boundary.png``; each file is written
+    to a temporary file and renamed (never half a file). ``robot``: the robot the
+    caller expects the store to hold (checked; None: any).
     """
     out = Path(out_dir)
     if not (out / STORE_NAME).is_file():
@@ -251,6 +255,12 @@ def write_report(out_dir: str | Path, figures: bool = True) -> dict[str, Path]:
         spec = store.stored_spec()
         if spec is None:
             raise CampaignError(f"--report {str(out)!r}: the store has no spec")
+        stored_robot = spec.get("robot", "biped7")
+        if robot is not None and stored_robot != robot:
+            raise CampaignError(
+                f"--report {str(out)!r} holds a campaign of robot {stored_robot!r}, not "
+                f"{robot!r}: give --robot {stored_robot}"
+            )
         rows = store.rows()
         axes = tuple(spec["grid"]) + tuple(spec.get("random", {}).get("ranges", {}))
         paths = {"results.csv": store.write_csv(axes)}
@@ -268,7 +278,7 @@ def write_report(out_dir: str | Path, figures: bool = True) -> dict[str, Path]:
         )
         names = ["heatmaps.png", "recovery_boundary.png"]
     report = markdown_report(spec, store_rows, all_axes, names)
-    (out / REPORT_NAME).write_text(report, encoding="utf-8")
+    _write_text_atomic(out / REPORT_NAME, report)
     tables = {
         "spec": spec,
         "controllers": controller_table(rows),
@@ -278,7 +288,24 @@ def write_report(out_dir: str | Path, figures: bool = True) -> dict[str, Path]:
             for axis, table in marginal_table(rows, axes).items()
         },
     }
-    (out / "report.json").write_text(json.dumps(tables, indent=2) + "\n", encoding="utf-8")
+    _write_text_atomic(out / "report.json", json.dumps(tables, indent=2) + "\n")
     paths[REPORT_NAME] = out / REPORT_NAME
     paths["report.json"] = out / "report.json"
     return paths
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to a temporary file beside ``path`` and rename it there."""
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -34,7 +34,9 @@ from typing import Any
 import numpy as np
 
 from twistwalk.campaign.controllers import PAPER_LAYER, controller
+from twistwalk.campaign.robots import backend
 from twistwalk.campaign.spec import MODEL_AXES, RunSpec
+from twistwalk.robots.registry import DEFAULT_ROBOT
 
 __all__ = [
     "METRIC_COLUMNS",
@@ -289,10 +291,18 @@ def run_task(run: RunSpec) -> dict[str, Any]:
 def run_chunk(runs: tuple[RunSpec, ...]) -> list[dict[str, Any]]:
     """Run several runs in turn (one Dask task); return their rows in the same order.
 
-    A run that fails is that run's error row (:func:`run_task`); the other runs
+    A run that fails is that run's error row (:func:`run_task`, or the run
+    function of the run's robot, :mod:`twistwalk.campaign.robots`); the other runs
     of the chunk are unaffected.
     """
-    return [run_task(run) for run in runs]
+    return [_run_function(run.robot)(run) for run in runs]
+
+
+def _run_function(robot: str) -> Any:
+    """Return the function that runs one run of ``robot`` (biped7: :func:`run_task`)."""
+    if robot == DEFAULT_ROBOT:
+        return run_task
+    return backend(robot).run_task
 
 
 def warm_worker(runs: tuple[RunSpec, ...]) -> dict[str, Any]:
@@ -303,6 +313,8 @@ def warm_worker(runs: tuple[RunSpec, ...]) -> dict[str, Any]:
     whose options are bad is skipped here (its own task reports the error).
     Returns ``{"worker": host:pid, "warm_s": seconds}``.
     """
+    if runs and runs[0].robot != DEFAULT_ROBOT:  # a spec's runs share one robot
+        return backend(runs[0].robot).warm_worker(runs)
     t0 = time.perf_counter()
     import twistwalk.pipeline  # noqa: F401  (the imports of a run)
 

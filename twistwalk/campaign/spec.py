@@ -49,6 +49,8 @@ import tomllib
 
 from twistwalk.campaign.controllers import controller
 from twistwalk.campaign.errors import NotAvailableError, SpecError
+from twistwalk.campaign.robots import backend
+from twistwalk.robots.registry import DEFAULT_ROBOT, robot_names
 
 __all__ = [
     "AXIS_KINDS",
@@ -208,6 +210,9 @@ class RunSpec:
     base: tuple[tuple[str, Value], ...]
     push_step: int
     design_push_force_N: tuple[float, float]
+    robot: str = "biped7"
+    #: The robot's gait when it is not the worker's own (RABBIT: the HZD gait); not compared.
+    gait: Any = field(default=None, compare=False, repr=False)
 
     @property
     def params(self) -> dict[str, Value]:
@@ -230,9 +235,19 @@ class CampaignSpec:
     push_step: int = 1
     design_push_force_N: tuple[float, float] = (50.0, 2.5)
     description: str = field(default="", compare=False)
+    robot: str = DEFAULT_ROBOT
+    #: The gait every run walks, for a robot whose campaign takes one (RABBIT's
+    #: :class:`~twistwalk.hzd.design.HzdGait`); its digest is part of the spec hash.
+    gait: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         _validate_spec(self)
+
+    def _robot_ident(self) -> dict[str, Any]:
+        """Return what a robot other than the default adds to the spec and run ids."""
+        if self.robot == DEFAULT_ROBOT:
+            return {}
+        return {"robot": self.robot, "gait_sha256": backend(self.robot).gait_digest(self.gait)}
 
     @property
     def axis_names(self) -> tuple[str, ...]:
@@ -259,6 +274,7 @@ class CampaignSpec:
     def runs(self) -> list[RunSpec]:
         """Every run, points outer and controllers inner, with their ids."""
         out = []
+        extra = self._robot_ident()
         for point in self.points():
             for ctl in self.controllers:
                 ident = {
@@ -268,6 +284,7 @@ class CampaignSpec:
                     "base": dict(self.base),
                     "push_step": self.push_step,
                     "design_push_force_N": list(self.design_push_force_N),
+                    **extra,
                 }
                 run_id = hashlib.sha256(canonical_json(ident).encode()).hexdigest()[:16]
                 out.append(
@@ -280,6 +297,8 @@ class CampaignSpec:
                         self.base,
                         self.push_step,
                         self.design_push_force_N,
+                        self.robot,
+                        self.gait,
                     )
                 )
         return out
@@ -294,6 +313,7 @@ class CampaignSpec:
             "design_push_force_N": list(self.design_push_force_N),
             "base": dict(self.base),
             "grid": {a.name: list(a.values) for a in self.grid},
+            **self._robot_ident(),
         }
         if self.random:
             d["random"] = {
@@ -343,6 +363,14 @@ def _validate_spec(spec: CampaignSpec) -> None:
         math.isfinite(f) for f in spec.design_push_force_N
     ):
         raise SpecError(f"spec {spec.name!r}: design_push_force_N must be two finite numbers")
+    if spec.robot not in robot_names():
+        raise SpecError(f"spec {spec.name!r}: robot {spec.robot!r} is not registered (the "
+                        f"registered robots are {', '.join(robot_names())})")  # fmt: skip
+    if spec.robot != DEFAULT_ROBOT:
+        backend(spec.robot).validate_spec(spec)  # its axes, controllers and gait
+        return
+    if spec.gait is not None:
+        raise SpecError(f"spec {spec.name!r}: biped7's runs walk its default reference; no gait")
     nominal = {"mu1": 1.0, "mu2": 2.0, "N": 0.5, "boundary_layer": 0.1}
     for name in spec.controllers:
         fixed = set(controller(name).overrides(nominal))
@@ -365,6 +393,7 @@ def _from_dict(data: dict[str, Any], source: str) -> CampaignSpec:
         "base",
         "grid",
         "random",
+        "robot",
     }
     extra = sorted(set(data) - known)
     if extra:
@@ -402,6 +431,7 @@ def _from_dict(data: dict[str, Any], source: str) -> CampaignSpec:
         push_step=data.get("push_step", 1),
         design_push_force_N=(float(design[0]), float(design[1])),
         description=str(data.get("description", "")),
+        robot=str(data.get("robot", DEFAULT_ROBOT)),
     )  # fmt: skip
 
 
@@ -473,16 +503,37 @@ PRESETS: dict[str, dict[str, Any]] = {
 }  # fmt: skip
 
 
-def preset(name: str) -> CampaignSpec:
-    """Return the built-in spec ``name`` (:data:`PRESETS`)."""
-    if name not in PRESETS:
-        known = ", ".join(sorted(PRESETS))
-        raise SpecError(f"SPEC {name!r} is neither a TOML file nor a preset (presets: {known})")
-    return CampaignSpec.from_dict(PRESETS[name], f"preset {name!r}")
+def preset(name: str, robot: str = DEFAULT_ROBOT) -> CampaignSpec:
+    """Return the built-in spec ``name`` of ``robot`` (:data:`PRESETS` for biped7).
+
+    Raises
+    ------
+    NotAvailableError
+        ``name`` is a campaign kind of biped7 that does not apply to ``robot`` (one line
+        naming the kind, the robot and why).
+    SpecError
+        ``name`` is no preset at all.
+    """
+    presets = PRESETS if robot == DEFAULT_ROBOT else backend(robot).PRESETS
+    if name not in presets:
+        known = ", ".join(sorted(presets))
+        if robot != DEFAULT_ROBOT and name in PRESETS:
+            why = backend(robot).NOT_APPLICABLE.get(name, "not ported to this robot yet")
+            raise NotAvailableError(
+                f"campaign kind {name!r} does not apply to robot {robot!r}: {why} (its kinds: "
+                f"{known})"
+            )
+        of = "" if robot == DEFAULT_ROBOT else f" for {robot}"
+        raise SpecError(f"SPEC {name!r} is neither a TOML file nor a preset (presets{of}: {known})")
+    return CampaignSpec.from_dict(presets[name], f"preset {name!r}")
 
 
-def load_spec(spec: str | Path) -> CampaignSpec:
-    """Return the spec of a TOML file path or a preset name."""
+def load_spec(spec: str | Path, robot: str = DEFAULT_ROBOT) -> CampaignSpec:
+    """Return the spec of a TOML file path or a preset name, for ``robot``.
+
+    A TOML file names its robot with ``robot = "NAME"`` (default biped7); it must be
+    ``robot`` (the command's ``--robot``), or be absent: then it is ``robot``.
+    """
     path = Path(spec)
     if str(spec).endswith(".toml") or path.is_file():
         try:
@@ -491,5 +542,11 @@ def load_spec(spec: str | Path) -> CampaignSpec:
             raise SpecError(f"SPEC file {str(path)!r} does not exist") from None
         except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
             raise SpecError(f"SPEC file {str(path)!r} is not readable TOML: {exc}") from None
+        named = data.setdefault("robot", robot)
+        if named != robot:
+            raise SpecError(
+                f"SPEC file {str(path)!r} is a campaign of robot {named!r}, not of --robot "
+                f"{robot}: give --robot {named}"
+            )
         return CampaignSpec.from_dict(data, str(path))
-    return preset(str(spec))
+    return preset(str(spec), robot)

@@ -29,10 +29,12 @@ from pathlib import Path
 from typing import Any
 
 from twistwalk.campaign.errors import CampaignError, SpecMismatchError
+from twistwalk.campaign.robots import backend
 from twistwalk.campaign.runner import METRIC_COLUMNS
 from twistwalk.campaign.spec import CampaignSpec, canonical_json
+from twistwalk.robots.registry import DEFAULT_ROBOT
 
-__all__ = ["CSV_NAME", "STORE_NAME", "ResultStore", "csv_columns", "peek_store"]
+__all__ = ["CSV_NAME", "STORE_NAME", "ResultStore", "csv_columns", "metric_columns", "peek_store"]
 
 STORE_NAME = "results.sqlite"
 CSV_NAME = "results.csv"
@@ -53,10 +55,15 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 
 
-def csv_columns(axis_names: tuple[str, ...]) -> list[str]:
+def metric_columns(robot: str = DEFAULT_ROBOT) -> tuple[str, ...]:
+    """Return the compared columns of a row of ``robot`` (biped7: :data:`METRIC_COLUMNS`)."""
+    return METRIC_COLUMNS if robot == DEFAULT_ROBOT else tuple(backend(robot).metric_columns())
+
+
+def csv_columns(axis_names: tuple[str, ...], robot: str = DEFAULT_ROBOT) -> list[str]:
     """Columns of ``results.csv``: id, controller, axes, status, metrics, wall time."""
     return ["run_id", "index", "controller", *axis_names, "status", "error",
-            *METRIC_COLUMNS, "wall_time_s"]  # fmt: skip
+            *metric_columns(robot), "wall_time_s"]  # fmt: skip
 
 
 def peek_store(out_dir: str | Path) -> tuple[str | None, set[str]]:
@@ -196,7 +203,8 @@ class ResultStore:
 
     def write_csv(self, axis_names: tuple[str, ...]) -> Path:
         """Write ``DIR/results.csv`` (atomically) from the stored rows; return its path."""
-        cols = csv_columns(axis_names)
+        robot = (self.stored_spec() or {}).get("robot", DEFAULT_ROBOT)
+        cols, metrics = csv_columns(axis_names, robot), metric_columns(robot)
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
         writer.writeheader()
@@ -205,7 +213,7 @@ class ResultStore:
                     "status": r["status"], "error": r["error"] or "",
                     "wall_time_s": r["wall_time_s"]}  # fmt: skip
             flat.update({a: r["params"].get(a) for a in axis_names})
-            flat.update({m: r["metrics"].get(m) for m in METRIC_COLUMNS})
+            flat.update({m: r["metrics"].get(m) for m in metrics})
             writer.writerow({k: ("" if v is None else v) for k, v in flat.items()})
         target = self.dir / CSV_NAME
         fd, tmp = tempfile.mkstemp(prefix=".results.", suffix=".csv", dir=self.dir)

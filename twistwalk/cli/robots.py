@@ -74,6 +74,21 @@ RUNNERS: dict[tuple[str, str], Runner] = {
         "twistwalk.cli.rabbit:view_rabbit",
         ("run_dir", "html", "speed", "fps", "host", "no_open"),
     ),
+    ("campaign", "rabbit"): Runner(
+        "twistwalk.cli.campaign:campaign_rabbit",
+        (
+            "spec",
+            "out",
+            "workers",
+            "scheduler",
+            "new",
+            "report",
+            "no_figures",
+            "quiet",
+            "json",
+            "reference",
+        ),
+    ),
     # the rules and the certificate are the error dynamics' own: no robot in them
     ("tune", "rabbit"): Runner(
         "twistwalk.cli.tune:_cmd_tune",
