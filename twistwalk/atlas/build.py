@@ -127,13 +127,13 @@ def index_path(out_dir: str | Path) -> Path:
     return Path(out_dir) / INDEX_NAME
 
 
-def load_index(out_dir: str | Path) -> dict[str, Any]:
-    """Read ``out_dir/atlas.json``.
+def load_index(out_dir: str | Path, robot: str = "biped7") -> dict[str, Any]:
+    """Read ``out_dir/atlas.json``, an atlas of ``robot`` (its ``robot`` key; biped7 if none).
 
     Raises
     ------
     ReferenceFileError
-        If it is missing or not an atlas index of this format.
+        If it is missing, not an atlas index of this format, or of another robot.
     """
     path = index_path(out_dir)
     if not path.is_file():
@@ -149,6 +149,12 @@ def load_index(out_dir: str | Path) -> dict[str, Any]:
         raise ReferenceFileError(
             f"{str(path)!r} is not a {FORMAT_NAME} index of version {FORMAT_VERSION}"
         )
+    stored = data.get("robot", "biped7")
+    if stored != robot:
+        raise ReferenceFileError(
+            f"{str(path)!r} is an atlas of robot {stored!r}, not {robot!r}: give --robot "
+            f"{stored}, or another directory"
+        )
     return data
 
 
@@ -158,6 +164,7 @@ def write_json_atomic(path: Path, data: Any) -> None:
     try:
         with os.fdopen(fd, "w") as fh:
             json.dump(data, fh, indent=1, allow_nan=True)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; the index is an ordinary output
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -165,17 +172,22 @@ def write_json_atomic(path: Path, data: Any) -> None:
         raise
 
 
-def _open_index(grid: AtlasGrid, out: Path, new: bool) -> dict[str, Any]:
-    """Return the index to continue: the existing one of the same grid, or a fresh one."""
+def _open_index(grid: AtlasGrid, out: Path, new: bool, robot: str = "biped7") -> dict[str, Any]:
+    """Return the index to continue: the existing one of the same grid, or a fresh one.
+
+    ``grid`` is any grid with ``to_dict`` (biped7's :class:`AtlasGrid`, RABBIT's
+    :class:`twistwalk.hzd.atlas.HzdAtlasGrid`); an index of another robot is refused.
+    """
     fresh = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
+        **({} if robot == "biped7" else {"robot": robot}),
         "grid": grid.to_dict(),
         "cells": {},
     }
     if not index_path(out).exists():
         return fresh
-    old = load_index(out)
+    old = load_index(out, robot)
     if old["grid"] == grid.to_dict():
         if new:
             _delete_atlas(out, old)

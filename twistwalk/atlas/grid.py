@@ -138,16 +138,21 @@ class AtlasGrid:
         )
 
 
-def continuation_order(grid: AtlasGrid) -> list[tuple[int, int]]:
+def continuation_order(
+    grid: AtlasGrid, seed: tuple[float, float] | None = None
+) -> list[tuple[int, int]]:
     """Cells in the order of the continuation: breadth first from the seed cell.
 
-    The seed is the cell nearest to the default gait (0.5 m/s, 0.53 s, i.e.
-    L = 0.265 m) in grid steps; every later cell has a 4-neighbour earlier in
-    the order (the grid is connected), from which it is warm-started.
+    The seed is the cell nearest to ``seed`` (speed, second coordinate), by default
+    biped7's default gait (0.5 m/s, 0.53 s, i.e. L = 0.265 m), in grid steps; every
+    later cell has a 4-neighbour earlier in the order (the grid is connected), from
+    which it is warm-started. ``grid``: anything with ``shape``, ``axis``,
+    ``speeds_m_s`` and ``values`` (RABBIT's grid too).
     """
     n, m = grid.shape
-    ref = 0.53 if grid.axis == "step_time" else 0.265
-    i0 = min(range(n), key=lambda i: abs(grid.speeds_m_s[i] - 0.5))
+    ref = (0.53 if grid.axis == "step_time" else 0.265) if seed is None else seed[1]
+    v0 = 0.5 if seed is None else seed[0]
+    i0 = min(range(n), key=lambda i: abs(grid.speeds_m_s[i] - v0))
     j0 = min(range(m), key=lambda j: abs(grid.values[j] - ref))
     order, seen, queue = [], {(i0, j0)}, [(i0, j0)]
     while queue:

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+from twistwalk.errors import TwistwalkError
 
 
 def _add_atlas(sub: argparse._SubParsersAction) -> None:
@@ -174,4 +177,73 @@ def _atlas_walk(atlas_dir: str, as_json: bool) -> int:
             f"{len(rows)} gaits walked, {sum(r['fell'] for r in rows)} fell; "
             f"table in {atlas_dir}/walking.md"
         )
+    return 0
+
+
+#: Where ``atlas --robot rabbit`` writes when ``--out`` is not given.
+RABBIT_ATLAS_OUT = "atlas-rabbit"
+
+
+def atlas_rabbit(args: argparse.Namespace) -> int:
+    """``twistwalk atlas --robot rabbit``: HZD gaits on a speed x step-length grid.
+
+    Reads ``--speeds``, ``--step-lengths`` (RABBIT's second axis; the step time is
+    L / v), ``--intervals``, ``--out`` (default ``atlas-rabbit``), ``--new``,
+    ``--no-figures`` and ``--json``. Every cell is checked (the grid's problems)
+    and the directory too (a directory, no atlas of another grid or robot there)
+    before the first solve.
+    """
+    import json
+    from dataclasses import replace
+
+    from twistwalk.atlas import parse_values
+    from twistwalk.cli.robots import flags_given
+    from twistwalk.hzd import atlas as hzd_atlas
+    from twistwalk.hzd.gait import HzdProblem
+    from twistwalk.output_paths import check_output_file
+
+    out = args.out if "out" in flags_given(args) else RABBIT_ATLAS_OUT
+    intervals = hzd_atlas.DEFAULT_INTERVALS if args.intervals is None else args.intervals
+    try:
+        base = replace(HzdProblem(), intervals=intervals)
+    except TwistwalkError as exc:
+        raise type(exc)(f"--intervals {args.intervals}: {exc}") from None
+    grid = hzd_atlas.HzdAtlasGrid(
+        parse_values("--speeds", args.speeds or hzd_atlas.DEFAULT_SPEEDS),
+        parse_values("--step-lengths", args.step_lengths or hzd_atlas.DEFAULT_STEP_LENGTHS),
+        base,
+    )
+    check_output_file(Path(out) / "atlas.json", "--out")
+    n, m = grid.shape
+    print(f"twistwalk atlas --robot rabbit: {n} speeds x {m} step lengths = {n * m} cells, "
+          f"{intervals} intervals, in {out} (a cold solve takes about 25 s at 20 intervals)",
+          file=sys.stderr, flush=True)  # fmt: skip
+
+    def report(e: dict) -> None:
+        what = e["status"] if e["status"] == "ok" else f"{e['status'].upper()}: {e['reason']}"
+        start = e["start"] + (f" from {e['warm_from']}" if e["start"] == "warm" else "")
+        j = "" if e.get("J") is None else f", J = {e['J']:.1f}, |lambda| = " \
+            f"{abs(e['poincare_eigenvalue']):.3f}"  # fmt: skip
+        print(f"  {e['name']}: {what}, {start}, {e['wall_time_s']:.1f} s{j}", file=sys.stderr,
+              flush=True)  # fmt: skip
+
+    try:
+        index = hzd_atlas.build_rabbit_atlas(grid, out, new=args.new, on_cell=report)
+    except KeyboardInterrupt:
+        print(f"twistwalk atlas: interrupted; the finished cells are kept in {out}/atlas.json: "
+              "run the same command to resume", file=sys.stderr)  # fmt: skip
+        return 130
+    figures = [] if args.no_figures else [str(f) for f in hzd_atlas.plot_rabbit_atlas(index, out)]
+    summary = hzd_atlas.rabbit_summary(index)
+    summary["figures"] = figures
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        print(f"cells       {summary['ok']}/{summary['cells']} solved and verified, "
+              f"{summary['warm']} warm, {summary['cold']} cold, {summary['warm_fallbacks']} "
+              f"warm starts fell back to the plain guess; "
+              f"{summary['wall_time_total_s']:.1f} s")  # fmt: skip
+        for f in summary["not_ok"]:
+            print(f"not ok      {f['cell']}: {f['status']}: {f['reason']}")
+        print(f"wrote       {out}/atlas.json" + "".join(f", {f}" for f in figures))
     return 0

@@ -89,6 +89,10 @@ RUNNERS: dict[tuple[str, str], Runner] = {
             "reference",
         ),
     ),
+    ("atlas", "rabbit"): Runner(
+        "twistwalk.cli.atlas:atlas_rabbit",
+        ("speeds", "step_lengths", "intervals", "out", "new", "no_figures", "json"),
+    ),
     # the rules and the certificate are the error dynamics' own: no robot in them
     ("tune", "rabbit"): Runner(
         "twistwalk.cli.tune:_cmd_tune",

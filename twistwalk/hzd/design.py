@@ -185,7 +185,10 @@ class HzdGait:
 # design_gait is long for its docstring and the one constructor call that names every field
 # of HzdGait; its steps (solve, verify, resample) are each one call.
 def design_gait(
-    problem: HzdProblem | None = None, model: RabbitModel | None = None, samples: int = 400
+    problem: HzdProblem | None = None,
+    model: RabbitModel | None = None,
+    samples: int = 400,
+    initial=None,
 ) -> HzdGait:
     """Solve the HZD problem and verify the gait independently.
 
@@ -197,6 +200,9 @@ def design_gait(
         The robot.
     samples : int
         Samples of the verified step used for the constraint checks.
+    initial : tuple, optional
+        IPOPT's start (:func:`twistwalk.hzd.gait.initial_vector`; a continuation's
+        neighbour), default the symmetric guess.
 
     Returns
     -------
@@ -223,7 +229,7 @@ def design_gait(
         raise ParameterError(
             f"torque_limit_n_m {problem.torque_limit_n_m} exceeds the URDF effort limit {effort}"
         )
-    sol = solve_hzd(problem, model)
+    sol = solve_hzd(problem, model, initial=initial)
     ver = verify_gait(
         model,
         sol.alpha_rad,

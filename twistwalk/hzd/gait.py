@@ -370,12 +370,35 @@ def _boundary_constraints(nlp, problem, terms, w, imp, delta, dth, y_end):
     nlp.add("phase range", dth, 0.1, ca.inf)
 
 
-def _run_ipopt(problem, model, nlp, x, cost, print_level):
-    """Solve from the symmetric initial guess; raise InfeasibleGaitError on failure."""
+def initial_vector(problem: HzdProblem, initial=None, segment_m: float = 0.4) -> np.ndarray:
+    """Return IPOPT's start: the symmetric guess, or ``initial`` checked against the problem.
+
+    ``initial`` is ``(alpha_free, theta_minus, w_nodes)``: ``alpha[:, 2:]`` (4 x (M - 1)),
+    the phase at impact and ``dtheta^2`` at the ``intervals + 1`` nodes (e.g. a
+    neighbouring gait's, for a continuation).
+    """
+    n, M = problem.intervals, problem.degree
+    if initial is None:
+        a_guess, th0 = initial_alpha(problem, segment_m)
+        w0 = (problem.speed_m_s / (2 * segment_m)) ** 2
+        return np.concatenate([a_guess[:, 2:].ravel(order="F"), [th0], np.full(n + 1, w0)])
+    alpha_free, theta_minus, w_nodes = initial
+    alpha_free, w_nodes = np.asarray(alpha_free, dtype=float), np.asarray(w_nodes, dtype=float)
+    if alpha_free.shape != (4, M - 1) or w_nodes.shape != (n + 1,):
+        raise ParameterError(
+            f"initial guess: alpha_free {alpha_free.shape} and w_nodes {w_nodes.shape} must be "
+            f"(4, {M - 1}) and ({n + 1},) for degree {M} and {n} intervals"
+        )
+    x0 = np.concatenate([alpha_free.ravel(order="F"), [float(theta_minus)], w_nodes])
+    if not np.all(np.isfinite(x0)):
+        raise ParameterError("initial guess: every value must be finite")
+    return x0
+
+
+def _run_ipopt(problem, model, nlp, x, cost, print_level, initial=None):
+    """Solve from the initial guess; raise InfeasibleGaitError on failure."""
     n = problem.intervals
-    a_guess, th0 = initial_alpha(problem, model.segment_m)
-    w0 = (problem.speed_m_s / (2 * model.segment_m)) ** 2
-    x0 = np.concatenate([a_guess[:, 2:].ravel(order="F"), [th0], np.full(n + 1, w0)])
+    x0 = initial_vector(problem, initial, model.segment_m)
     lbx = np.full(x.shape[0], -np.inf)
     lbx[-(n + 1) :] = problem.min_theta_dot_sq_rad2_s2
     opts = {
@@ -402,7 +425,7 @@ def _run_ipopt(problem, model, nlp, x, cost, print_level):
 
 
 def solve_hzd(
-    problem: HzdProblem, model: RabbitModel | None = None, print_level: int = 0
+    problem: HzdProblem, model: RabbitModel | None = None, print_level: int = 0, initial=None
 ) -> HzdSolution:
     """Design a periodic HZD walking gait with IPOPT.
 
@@ -414,6 +437,9 @@ def solve_hzd(
         The robot (default: ``urdf/rabbit.urdf``).
     print_level : int
         IPOPT verbosity (0 silent).
+    initial : tuple, optional
+        IPOPT's start ``(alpha_free, theta_minus, w_nodes)`` (:func:`initial_vector`);
+        default: the symmetric hand-made guess.
 
     Returns
     -------
@@ -439,7 +465,7 @@ def solve_hzd(
     L = problem.step_length_m
     x = ca.vertcat(ca.vec(af), th_m, w)
     cost = y_end[3] / L
-    sol, status = _run_ipopt(problem, model, nlp, x, cost, print_level)
+    sol, status = _run_ipopt(problem, model, nlp, x, cost, print_level, initial)
     post = ca.Function("post", [x], [alpha, th_p, th_m, y_end, delta])
     a_v, thp, thm, ye, dl = (np.asarray(v) for v in post(sol["x"]))
     ye, thp, thm, dl = ye.ravel(), thp.item(), thm.item(), dl.item()
