@@ -208,11 +208,16 @@ def atlas_rabbit(args: argparse.Namespace) -> int:
         base = replace(HzdProblem(), intervals=intervals)
     except TwistwalkError as exc:
         raise type(exc)(f"--intervals {args.intervals}: {exc}") from None
-    grid = hzd_atlas.HzdAtlasGrid(
-        parse_values("--speeds", args.speeds or hzd_atlas.DEFAULT_SPEEDS),
-        parse_values("--step-lengths", args.step_lengths or hzd_atlas.DEFAULT_STEP_LENGTHS),
-        base,
-    )
+    speeds = parse_values("--speeds", args.speeds or hzd_atlas.DEFAULT_SPEEDS)
+    lengths = parse_values("--step-lengths", args.step_lengths or hzd_atlas.DEFAULT_STEP_LENGTHS)
+    for flag, field, values in (("--speeds", "speed_m_s", speeds),
+                                ("--step-lengths", "step_length_m", lengths)):  # fmt: skip
+        for value in values:  # each value's problem checks it (e.g. a step of 1.2 m or more)
+            try:
+                replace(base, **{field: value})
+            except TwistwalkError as exc:
+                raise type(exc)(f"{flag} {value:g}: {exc}") from None
+    grid = hzd_atlas.HzdAtlasGrid(speeds, lengths, base)
     check_output_file(Path(out) / "atlas.json", "--out")
     n, m = grid.shape
     print(f"twistwalk atlas --robot rabbit: {n} speeds x {m} step lengths = {n * m} cells, "
