@@ -36,15 +36,25 @@ def test_every_command_takes_the_flag(capsys):
         assert "--robot NAME" in capsys.readouterr().out
 
 
-def test_a_command_without_a_rabbit_runner_says_so(tmp_path, capsys, monkeypatch):
+def test_every_command_serves_rabbit():
+    assert {c for c, r in RUNNERS if r == "rabbit"} == set(COMMANDS)
+
+
+@pytest.mark.parametrize("command", ["campaign", "atlas"])
+def test_a_command_without_a_rabbit_runner_says_so(command, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    served = {c for c, r in RUNNERS if r == "rabbit"}
-    missing = [c for c in ("view", "atlas", "campaign") if c not in served]
-    assert missing, "every command serves rabbit: pick another command for this test"
-    argv = {"view": ["view", "run"]}.get(missing[0], [missing[0]])
+    monkeypatch.delitem(RUNNERS, (command, "rabbit"))
+    argv = {"campaign": ["campaign", "push-map"]}.get(command, [command])
     assert main([*argv, "--robot", "rabbit"]) == ExitCode.FAILURE
     line = _one_line(capsys)
-    assert f"{missing[0]} --robot rabbit: not available for this robot yet" in line
+    assert f"{command} --robot rabbit: not available for this robot yet" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_flag_rabbits_atlas_does_not_read_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["atlas", "--robot", "rabbit", "--compare-cold", "1"]) == ExitCode.FAILURE
+    assert "--compare-cold does not apply to this robot" in _one_line(capsys)
     assert list(tmp_path.iterdir()) == []
 
 

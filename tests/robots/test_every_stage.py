@@ -2,9 +2,11 @@
 
 For each robot: ``optimize`` (the gait, verified), ``tune`` (the rules and the
 certificate for its N), ``simulate`` (a short pushed walk from the optimised gait,
-with its verdict). The stages that serve only biped7 (the foot's authority, the 3D
-view of a time-stepping run, campaigns, the atlas) refuse ``--robot rabbit`` in one
-line (``test_cli_robot.py``).
+with its verdict), ``campaign`` (one one-step run on Dask, stored and reported; RABBIT's
+walks the optimised gait) and ``atlas`` (one cell at a coarse discretisation, verified).
+What serves only biped7 (the foot's authority, biped7's campaign kinds other than the
+push map) refuses ``--robot rabbit`` in one line (``test_cli_robot.py``,
+``tests/campaign/test_rabbit.py``).
 """
 
 from __future__ import annotations
@@ -25,13 +27,18 @@ STAGES = {
         "optimize": ["--intervals", "20"],
         "tune": ["--N", "9.243", "--r0", "0.1", "--settling-time", "0.5"],
         "simulate": ["--steps", "1", "--no-figures", "--no-compare"],
+        "campaign": {"controllers": ["paper"]},
+        "atlas": ["--speeds", "0.5", "--step-times", "0.53", "--intervals", "8",
+                  "--compare-cold", "0"],
     },
     "rabbit": {
         "optimize": ["--intervals", "20"],
         "tune": ["--N", "26.31", "--r0", "0.05", "--settling-time", "0.4"],
         "simulate": ["--steps", "1"],
+        "campaign": {"controllers": ["implicit"], "robot": "rabbit"},
+        "atlas": ["--speeds", "0.5", "--step-lengths", "0.4", "--intervals", "12"],
     },
-}
+}  # fmt: skip
 
 
 def _run(argv: list[str]) -> tuple[int, str]:
@@ -106,3 +113,38 @@ def test_simulate_walks_the_optimised_gait(name, gaits, tmp_path, monkeypatch):
         assert {p.name for p in out.iterdir()} >= {"phase_portrait.png", "outputs.png"}
     code, _ = _run([*argv, "--out", str(out)])
     assert code == ExitCode.FAILURE  # an existing run is kept, not overwritten
+
+
+@pytest.mark.parametrize("name", list(STAGES))
+def test_campaign_runs_stores_and_reports(name, gaits, tmp_path):
+    spec = tmp_path / "one.toml"
+    fields = {"name": "one", "steps": 1, **STAGES[name]["campaign"]}
+    spec.write_text("".join(f"{k} = {json.dumps(v)}\n" for k, v in fields.items())
+                    + "[grid]\npush_fx_N = [0.0]\n")  # fmt: skip
+    out = tmp_path / "c"
+    argv = ["campaign", str(spec), "--robot", name, "--out", str(out), "--workers", "1",
+            "--quiet", "--no-figures", "--json"]  # fmt: skip
+    if name == "rabbit":
+        argv += ["--reference", str(gaits[name][0])]
+    code, text = _run(argv)
+    assert code == ExitCode.OK, text[-2000:]
+    summary = json.loads(text)
+    assert summary["new_rows"] == summary["total"] == 1 and summary["errors"] == 0
+    header, row = (out / "results.csv").read_text().splitlines()
+    values = dict(zip(header.split(","), row.split(","), strict=True))
+    assert values["status"] == "ok" and values["fell"] == "False"
+    assert (out / "report.md").is_file()
+
+
+@pytest.mark.parametrize("name", list(STAGES))
+def test_atlas_solves_and_verifies_a_cell(name, tmp_path):
+    out = tmp_path / "a"
+    code, text = _run(["atlas", "--robot", name, *STAGES[name]["atlas"], "--out", str(out),
+                       "--no-figures", "--json"])  # fmt: skip
+    assert code == ExitCode.OK, text[-2000:]
+    summary = json.loads(text)
+    assert summary["ok"] == summary["cells"] == 1
+    index = json.loads((out / "atlas.json").read_text())
+    assert index.get("robot", "biped7") == name
+    (entry,) = index["cells"].values()
+    assert entry["status"] == "ok" and (out / entry["file"]).is_file()

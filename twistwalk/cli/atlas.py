@@ -18,7 +18,11 @@ def _add_atlas(sub: argparse._SubParsersAction) -> None:
             "continuation (each cell warm-started from a solved neighbour, the plain guess "
             "when that fails), verify every gait against Pinocchio and write one reference "
             "file per cell, the index DIR/atlas.json and figures. Resumable: a finished cell "
-            "is not solved again. --walk DIR walks every verified gait of an atlas instead."
+            "is not solved again. --walk DIR walks every verified gait of an atlas instead. "
+            "--robot rabbit: RABBIT's HZD gaits on speeds x --step-lengths (default 0.4:0.6:3 x "
+            "0.35:0.45:3 at 20 intervals, into atlas-rabbit; about 25 s per cold cell), each "
+            "verified by a separate integration (periodic, |lambda| < 1); reads --speeds, "
+            "--step-lengths, --intervals, --out, --new, --no-figures, --json."
         ),
     )
     p.add_argument(
