@@ -108,6 +108,16 @@ def test_cli_campaign_rabbit_writes_resumes_and_refuses_another_gait(gait_file, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "holds another campaign" in err[0] and "--new" in err[0]
     assert main(["campaign", "--report", str(out), "--robot", "rabbit"]) == ExitCode.OK
+    capsys.readouterr()
+    assert main(["campaign", "--report", str(out)]) == ExitCode.FAILURE  # biped7's --robot
+    assert "holds a campaign of robot 'rabbit', not 'biped7'" in capsys.readouterr().err
+    old_hash = json.loads((out / "report.json").read_text())["spec"]["gait_sha256"]
+    assert main([*argv[:5], str(other), *argv[6:], "--new"]) == ExitCode.OK
+    names = {p.name for p in out.iterdir()}
+    assert {"gait.npz", "results.sqlite"} <= names and len(
+        [n for n in names if n.startswith("gait.npz.") or n.startswith("results.sqlite.")]
+    ) == 2  # the old campaign and its gait are kept beside
+    assert json.loads((out / "report.json").read_text())["spec"]["gait_sha256"] != old_hash
 
 
 @pytest.mark.parametrize(

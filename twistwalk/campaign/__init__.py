@@ -6,6 +6,8 @@ controllers, :mod:`~twistwalk.campaign.store` for the SQLite store,
 :mod:`~twistwalk.campaign.dask_exec` for the execution and
 :mod:`~twistwalk.campaign.report` for the maps and the markdown report).
 Importing this package does not import dask; running a campaign does.
+A robot other than biped7 runs through the same machinery with its own run
+function (:mod:`~twistwalk.campaign.robots`; RABBIT: :mod:`twistwalk.hzd.campaign`).
 """
 
 from twistwalk.campaign.controllers import CONTROLLERS, Controller, register_controller

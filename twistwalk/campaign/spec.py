@@ -32,6 +32,12 @@ fraction of the reference step time within step ``push_step``), and the model
 scale factors ``mass_scale`` / ``inertia_scale`` of the simulated robot
 (:data:`MODEL_AXES`). Axes declared for later (:data:`NOT_AVAILABLE_AXES`)
 are refused with a :class:`NotAvailableError`.
+
+Robots: a spec is biped7's unless it says ``robot = "NAME"``; another robot's spec
+takes that robot's kinds, axes and controllers (its campaign backend,
+:mod:`twistwalk.campaign.robots`; RABBIT's: :mod:`twistwalk.hzd.campaign`) and the
+gait its runs walk (``CampaignSpec.gait``, whose digest the spec hash records).
+biped7's specs, hashes and run ids are what they were without the key.
 """
 
 from __future__ import annotations

@@ -151,6 +151,7 @@ def _with_gait(spec: object, out: Path, args: argparse.Namespace) -> object:
     Everything that can be refused is checked before the gait is designed: ``--out``
     (a directory, writable) and a store of another spec there (without ``--new``).
     """
+    import os
     from dataclasses import replace
 
     from twistwalk.campaign.errors import SpecMismatchError
@@ -196,9 +197,23 @@ def _with_gait(spec: object, out: Path, args: argparse.Namespace) -> object:
             f"{spec.spec_hash}: another spec or gait); use the same spec and gait to resume, "
             "another --out, or --new to start over"
         )
-    if not kept.is_file() or gait_digest(HzdGait.load(kept)) != gait_digest(gait):
+    if _kept_digest(kept) != gait_digest(gait):
+        if kept.is_file() and stored not in (None, spec.spec_hash):  # --new: kept beside
+            os.replace(kept, kept.with_name(f"{GAIT_NAME}.{stored}"))  # results.sqlite.<hash>
         save_gait(gait, kept)
     return spec
+
+
+def _kept_digest(path: Path) -> str | None:
+    """Return the digest of the gait kept in ``path`` (None: none there, or unreadable)."""
+    from twistwalk.errors import ReferenceFileError
+    from twistwalk.hzd.campaign import gait_digest
+    from twistwalk.hzd.design import HzdGait
+
+    try:
+        return gait_digest(HzdGait.load(path)) if path.is_file() else None
+    except ReferenceFileError:
+        return None
 
 
 def _run_guarded(spec: object, out: Path, workers: int | None, args: argparse.Namespace):
