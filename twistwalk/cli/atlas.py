@@ -20,7 +20,7 @@ def _add_atlas(sub: argparse._SubParsersAction) -> None:
             "file per cell, the index DIR/atlas.json and figures. Resumable: a finished cell "
             "is not solved again. --walk DIR walks every verified gait of an atlas instead. "
             "--robot rabbit: RABBIT's HZD gaits on speeds x --step-lengths (default 0.4:0.6:3 x "
-            "0.35:0.45:3 at 20 intervals, into atlas-rabbit; about 25 s per cold cell), each "
+            "0.35:0.45:3 at 20 intervals, into atlas-rabbit; about 15 s of CPU a cell), each "
             "verified by a separate integration (periodic, |lambda| < 1); reads --speeds, "
             "--step-lengths, --intervals, --out, --new, --no-figures, --json."
         ),
@@ -225,7 +225,7 @@ def atlas_rabbit(args: argparse.Namespace) -> int:
     check_output_file(Path(out) / "atlas.json", "--out")
     n, m = grid.shape
     print(f"twistwalk atlas --robot rabbit: {n} speeds x {m} step lengths = {n * m} cells, "
-          f"{intervals} intervals, in {out} (a cold solve takes about 25 s at 20 intervals)",
+          f"{intervals} intervals, in {out} (about 15 s of CPU a cell at 20 intervals)",
           file=sys.stderr, flush=True)  # fmt: skip
 
     def report(e: dict) -> None:

@@ -18,8 +18,8 @@ and the figure ``atlas_maps.png`` (J, the friction ratio and lambda over the gri
 A cell that is not ok says why in its entry (``reason``; no silent holes). Resumable:
 a cell with an entry is not solved again (unless ok and its file is gone).
 
-Cost: a cold solve at 20 intervals takes about 25 s on the shared machine, a warm one
-usually less; the default 3 x 3 grid takes a few minutes.
+Cost: about 13 s of CPU a cell at 20 intervals (the default 3 x 3 grid: 115 s of CPU,
+measured; its wall time on a loaded shared machine was 750 s).
 """
 
 from __future__ import annotations
