@@ -55,6 +55,58 @@ def _pd(q_ref: np.ndarray, kp: float = 2000.0, kd: float = 50.0):
 
 
 # ----------------------------------------------------------------------------- the model
+def _names(text: str, tag: str) -> list[str]:
+    import xml.etree.ElementTree as ET
+
+    return [el.get("name") for el in ET.fromstring(text).iter(tag) if el.get("name")]
+
+
+@pytest.mark.parametrize("robot_name", ["biped7", "rabbit"])
+def test_one_writer_names_every_body_as_the_description(biped, robot_name):
+    """Both robots' MJCF come from robot_mjcf: bodies, joints, sensors named by the description."""
+    from twistwalk.robots import get_robot
+
+    robot = get_robot(robot_name)
+    if robot_name == "biped7":
+        text = mjcf_from_biped(biped, 1e-3, MujocoOptions())
+    else:
+        from twistwalk.hzd.mjcf import RabbitMujocoOptions, rabbit_mjcf
+        from twistwalk.hzd.model import RabbitModel
+
+        text = rabbit_mjcf(RabbitModel(), 1e-3, RabbitMujocoOptions())
+    assert f'<mujoco model="{robot.name}">' in text
+    assert _names(text, "body") == [robot.root_link, *(k for leg in robot.legs for k in leg.links)]
+    hinges = [n for n in _names(text, "joint") if not n.startswith("root_")]
+    assert hinges == [j for leg in robot.legs for j in leg.joints]
+    assert _names(text, "motor") == list(robot.joints)
+    assert _names(text, "site") == list(robot.contact_frames)
+    assert _names(text, "geom") == ["floor", *robot.contact_frames]
+    mujoco.MjModel.from_xml_string(text)
+
+
+def test_mjcf_settings_check_themselves():
+    from twistwalk.sim.mjcf import MjcfSettings
+
+    good = dict(dt_s=1e-3, friction_coefficient=0.7, timeconst_s=0.01, dampratio=1.0,
+                sphere_radius_m=0.005)  # fmt: skip
+    MjcfSettings(**good)
+    for field, bad in (("dt_s", 0.0), ("sphere_radius_m", float("nan")), ("iterations", 0),
+                       ("energy", "yes"), ("timeconst_s", True)):  # fmt: skip
+        with pytest.raises(ParameterError, match=f"MjcfSettings.{field}="):
+            MjcfSettings(**{**good, field: bad})
+
+
+def test_the_writer_refuses_a_model_without_the_robots_joints(biped):
+    from twistwalk.hzd.model import RabbitModel
+    from twistwalk.robots import get_robot
+    from twistwalk.sim.mjcf import MjcfSettings, robot_mjcf
+
+    settings = MjcfSettings(1e-3, 0.7, 0.01, 1.0, 0.005)
+    with pytest.raises(ModelError, match="not the biped7 layout"):
+        robot_mjcf(get_robot("biped7"), RabbitModel().pin_model, settings)
+    robot_mjcf(get_robot("biped7"), biped.floating_model, settings)
+
+
 def test_mjcf_equals_pinocchio_to_1e9(biped):
     sim = MujocoSimulator(biped, 1e-3)
     rng = np.random.default_rng(7)

@@ -3,7 +3,9 @@
 The root is two slides (x, z) and a hinge (pitch about y), so MuJoCo's ``qpos``/``qvel`` are
 the floating model's ``q_e``/``v_e`` in the same order (x, z, pitch, left hip, left knee,
 right hip, right knee). Each body carries the inertia of the Pinocchio joint that moves it.
-Each point foot is a small sphere whose centre sits ``radius`` above the foot point along
+The text is written by the toolkit's one MJCF writer, :func:`twistwalk.sim.mjcf.robot_mjcf`,
+from RABBIT's description (the seven-link biped's writer too). Each point foot is a small
+sphere named as its contact frame, whose centre sits ``radius`` above the foot point along
 the tibia (its lowest point is the foot point when the tibia is vertical; with the tibia
 at 0.3 rad the contact moves by ``r * 0.3``, 1.5 mm for r = 5 mm) and a site at the foot
 point itself. The ground is a plane at ``z = 0``.
@@ -22,7 +24,9 @@ import pinocchio as pin
 
 from twistwalk.control._checks import positive
 from twistwalk.errors import ModelError
-from twistwalk.hzd.model import FOOT_FRAMES, JOINT_NAMES, RabbitModel
+from twistwalk.hzd.model import FOOT_FRAMES, RabbitModel
+from twistwalk.robots.declarations import RABBIT
+from twistwalk.sim.mjcf import MjcfSettings, robot_mjcf
 
 #: Largest accepted difference in :func:`check_rabbit_mjcf`.
 MJCF_CHECK_TOL = 1e-9
@@ -52,64 +56,20 @@ class RabbitMujocoOptions:
             positive(name, getattr(self, name))
 
 
-def _inertial(fm: pin.Model, jid: int) -> str:
-    inertia = fm.inertias[jid]
-    c, J = inertia.lever, inertia.inertia
-    return (
-        f'<inertial pos="{c[0]:.17g} {c[1]:.17g} {c[2]:.17g}" mass="{inertia.mass:.17g}" '
-        f'fullinertia="{J[0, 0]:.17g} {J[1, 1]:.17g} {J[2, 2]:.17g} {J[0, 1]:.17g} '
-        f'{J[0, 2]:.17g} {J[1, 2]:.17g}"/>'
-    )
-
-
-def _leg(fm: pin.Model, side: str, radius_m: float) -> str:
-    out = ""
-    for joint, body in (("hip", "femur"), ("knee", "tibia")):
-        jid = fm.getJointId(f"{side}_{joint}")
-        p = fm.jointPlacements[jid].translation
-        out += (
-            f'<body name="{side}_{body}" pos="{p[0]:.17g} {p[1]:.17g} {p[2]:.17g}">'
-            f'<joint name="{side}_{joint}" type="hinge" axis="0 1 0"/>{_inertial(fm, jid)}'
-        )
-    frame = fm.frames[fm.getFrameId(f"{side}_foot_point")]
-    c = frame.placement.translation
-    out += (
-        f'<geom name="{side}_foot" type="sphere" size="{radius_m:.17g}" '
-        f'pos="{c[0]:.17g} 0 {c[2] + radius_m:.17g}" contype="1" conaffinity="0"/>'
-        f'<site name="{side}_foot_point" pos="{c[0]:.17g} {c[1]:.17g} {c[2]:.17g}"/>'
-    )
-    return out + "</body></body>"
-
-
 def rabbit_mjcf(model: RabbitModel, dt_s: float, options: RabbitMujocoOptions) -> str:
-    """Return the MJCF text of RABBIT (see the module docstring)."""
+    """Return the MJCF text of RABBIT (:func:`twistwalk.sim.mjcf.robot_mjcf`, module docstring)."""
     positive("dt_s", dt_s)
     if options.timeconst_s < 2 * dt_s:
         raise ModelError(f"timeconst_s={options.timeconst_s} must be >= 2 dt_s = {2 * dt_s}")
-    fm = model.pin_model
-    g = np.asarray(fm.gravity.linear)
     o = options
-    motors = "".join(f'<motor name="{j}" joint="{j}" gear="1"/>' for j in JOINT_NAMES)
-    legs = _leg(fm, "left", o.sphere_radius_m) + _leg(fm, "right", o.sphere_radius_m)
-    return f"""<mujoco model="rabbit">
-  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="{dt_s:.17g}" gravity="{g[0]:.17g} {g[1]:.17g} {g[2]:.17g}"
-          integrator="Euler" solver="Newton" cone="elliptic" iterations="100"
-          tolerance="1e-10"/>
-  <default><geom contype="0" conaffinity="0" friction="{o.friction_coefficient:.17g} 0.005 0.0001"
-                 solref="{o.timeconst_s:.17g} {o.dampratio:.17g}"/></default>
-  <worldbody>
-    <geom name="floor" type="plane" size="0 0 1" contype="1" conaffinity="1"/>
-    <body name="torso" pos="0 0 0">
-      <joint name="root_x" type="slide" axis="1 0 0"/>
-      <joint name="root_z" type="slide" axis="0 0 1"/>
-      <joint name="root_pitch" type="hinge" axis="0 1 0"/>
-      {_inertial(fm, 1)}
-      {legs}
-    </body>
-  </worldbody>
-  <actuator>{motors}</actuator>
-</mujoco>"""
+    settings = MjcfSettings(
+        dt_s=dt_s,
+        friction_coefficient=o.friction_coefficient,
+        timeconst_s=o.timeconst_s,
+        dampratio=o.dampratio,
+        sphere_radius_m=o.sphere_radius_m,
+    )
+    return robot_mjcf(RABBIT, model.pin_model, settings)
 
 
 def check_rabbit_mjcf(mujoco: Any, mj_model: Any, model: RabbitModel, qs, vs) -> float:

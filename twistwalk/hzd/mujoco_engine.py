@@ -69,7 +69,8 @@ class _Robot:
         self.d = mujoco.MjData(self.m)
         obj = mujoco.mjtObj
         self.geom = {
-            s: mujoco.mj_name2id(self.m, obj.mjOBJ_GEOM, f"{s}_foot") for s in ("left", "right")
+            s: mujoco.mj_name2id(self.m, obj.mjOBJ_GEOM, f"{s}_foot_point")
+            for s in ("left", "right")
         }
         self.site = {
             s: mujoco.mj_name2id(self.m, obj.mjOBJ_SITE, f"{s}_foot_point")

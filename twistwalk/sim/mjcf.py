@@ -1,13 +1,18 @@
-"""The robot's MJCF for MuJoCo, written from the Pinocchio model and checked against it.
+"""The robots' MJCF for MuJoCo, written from the Pinocchio model and checked against it.
 
-:func:`mjcf_from_biped` writes the planar floating biped as MuJoCo bodies: the
-root is two slides (x, z) and a hinge (pitch about y), so MuJoCo's ``qpos`` and
-``qvel`` are the toolkit's ``q9`` and ``v9`` in the same order; each body carries
-the inertia of the Pinocchio joint that moves it (mass, centre of mass, full
-inertia tensor), at the Pinocchio joint placements. Each contact corner is a
-sphere of radius ``sphere_radius_m`` whose lowest point is the corner when the
-foot is flat, and a site at the corner itself (the point whose Jacobian is
-checked). The ground is a plane at ``z = 0``.
+:func:`robot_mjcf` is the one writer, driven by the robot's description
+(:mod:`twistwalk.robots`): it writes the planar floating robot as MuJoCo bodies,
+named as the description names the links, joints and contact frames; the root body
+is the description's root link, moved by two slides (x, z) and a hinge (pitch about
+y), so MuJoCo's ``qpos`` and ``qvel`` are the floating model's ``q`` and ``v`` in the
+same order (base, then the description's joints); each body carries the inertia of
+the Pinocchio joint that moves it (mass, centre of mass, full inertia tensor), at the
+Pinocchio joint placements. Each contact frame (a flat foot's heel and toe corners,
+or a point foot's point) is a sphere of radius ``sphere_radius_m`` whose lowest point
+is the frame when the foot link is level, named as the frame, and a site at the frame
+itself (the point whose Jacobian is checked). The ground is a plane at ``z = 0``.
+:func:`mjcf_from_biped` (the seven-link biped) and
+:func:`twistwalk.hzd.mjcf.rabbit_mjcf` (RABBIT) call it.
 
 :func:`check_mjcf` compares MuJoCo's mass matrix, bias forces, potential energy
 and the corner sites' positions and Jacobians with Pinocchio's at given states, to ``1e-9``
@@ -16,24 +21,75 @@ and the corner sites' positions and Jacobians with Pinocchio's at given states, 
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from twistwalk.errors import ModelError
-from twistwalk.model.conventions import CONTACT_FRAMES, URDF_JOINTS
+from twistwalk.errors import ModelError, ParameterError
 
 if TYPE_CHECKING:
     from twistwalk.model.biped import Biped
+    from twistwalk.robots import RobotDeclaration, RobotDescription
     from twistwalk.sim.mujoco_engine import MujocoOptions
 
-__all__ = ["MJCF_CHECK_TOL", "check_mjcf", "mjcf_from_biped"]
+__all__ = ["MJCF_CHECK_TOL", "MjcfSettings", "check_mjcf", "mjcf_from_biped", "robot_mjcf"]
 
 #: Largest difference of M, C v + g and the corner Jacobians accepted by :func:`check_mjcf`.
 MJCF_CHECK_TOL = 1e-9
 
-_BODIES = (("hip", "femur"), ("knee", "tibia"), ("ankle", "foot"))
+
+@dataclass(frozen=True)
+class MjcfSettings:
+    """What the MJCF carries besides the robot: time step, contact and solver settings.
+
+    Attributes
+    ----------
+    dt_s : float
+        MuJoCo's time step (s).
+    friction_coefficient, timeconst_s, dampratio : float
+        Coulomb coefficient and ``solref`` of every contact sphere.
+    sphere_radius_m : float
+        Radius of each contact frame's sphere (m).
+    integrator, solver, cone : str
+        MuJoCo's integrator, constraint solver and friction cone.
+    iterations : int
+        Solver iteration cap.
+    tolerance : float
+        Solver tolerance.
+    energy : bool or None
+        ``<flag energy>``: let MuJoCo compute the energies (True), or not (False);
+        None writes no flag (MuJoCo's default: off).
+    """
+
+    dt_s: float
+    friction_coefficient: float
+    timeconst_s: float
+    dampratio: float
+    sphere_radius_m: float
+    integrator: str = "Euler"
+    solver: str = "Newton"
+    cone: str = "elliptic"
+    iterations: int = 100
+    tolerance: float = 1e-10
+    energy: bool | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("dt_s", "friction_coefficient", "timeconst_s", "dampratio",
+                     "sphere_radius_m", "tolerance"):  # fmt: skip
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"MjcfSettings.{name}={value!r} must be a number")
+            if not (math.isfinite(value) and value > 0):
+                raise ParameterError(f"MjcfSettings.{name}={value!r} must be a finite number > 0")
+        if isinstance(self.iterations, bool) or not (
+            isinstance(self.iterations, int) and self.iterations > 0
+        ):
+            raise ParameterError(f"MjcfSettings.iterations={self.iterations!r} must be an int > 0")
+        if self.energy not in (None, True, False):
+            raise ParameterError(f"MjcfSettings.energy={self.energy!r} must be None or a bool")
 
 
 def _inertial(fm: pin.Model, jid: int) -> str:
@@ -46,19 +102,20 @@ def _inertial(fm: pin.Model, jid: int) -> str:
     )
 
 
-def _leg(biped: Biped, side: str, radius_m: float) -> str:
-    fm = biped.floating_model
+def _leg(fm: pin.Model, leg: Any, radius_m: float) -> str:
+    """One leg's bodies, hip down, with its contact frames' spheres and sites on the last."""
     out = ""
-    for joint, body in _BODIES:
-        jid = fm.getJointId(f"{side}_{joint}")
+    for joint, body in zip(leg.joints, leg.links, strict=True):
+        jid = fm.getJointId(joint)
         p = fm.jointPlacements[jid].translation
         out += (
-            f'<body name="{side}_{body}" pos="{p[0]:.17g} {p[1]:.17g} {p[2]:.17g}">'
-            f'<joint name="{side}_{joint}" type="hinge" axis="0 1 0"/>{_inertial(fm, jid)}'
+            f'<body name="{body}" pos="{p[0]:.17g} {p[1]:.17g} {p[2]:.17g}">'
+            f'<joint name="{joint}" type="hinge" axis="0 1 0"/>{_inertial(fm, jid)}'
         )
-    for corner in ("heel", "toe"):
-        name = f"{side}_{corner}"
-        placement = fm.frames[biped.frame_ids[name]].placement
+    for name in leg.contact_frames:
+        if not fm.existFrame(name):
+            raise ModelError(f"the floating model has no contact frame {name!r}")
+        placement = fm.frames[fm.getFrameId(name)].placement
         if not np.allclose(placement.rotation, np.eye(3)):
             raise ModelError(f"contact frame {name!r} is rotated in its parent: not supported")
         c = placement.translation
@@ -67,47 +124,58 @@ def _leg(biped: Biped, side: str, radius_m: float) -> str:
             f'pos="{c[0]:.17g} 0 {c[2] + radius_m:.17g}" contype="1" conaffinity="0"/>'
             f'<site name="{name}" pos="{c[0]:.17g} {c[1]:.17g} {c[2]:.17g}"/>'
         )
-    return out + "</body>" * len(_BODIES)
+    return out + "</body>" * len(leg.joints)
 
 
-def mjcf_from_biped(
-    biped: Biped, dt_s: float, options: MujocoOptions, *, energy: bool = True
+def _option(g: np.ndarray, s: MjcfSettings) -> str:
+    head = (
+        f'<option timestep="{s.dt_s:.17g}" gravity="{g[0]:.17g} {g[1]:.17g} {g[2]:.17g}"\n'
+        f'          integrator="{s.integrator}" solver="{s.solver}" cone="{s.cone}"\n'
+        f'          iterations="{s.iterations}" tolerance="{s.tolerance:.17g}"'
+    )
+    if s.energy is None:
+        return head + "/>"
+    return head + f'>\n    <flag energy="{"enable" if s.energy else "disable"}"/>\n  </option>'
+
+
+def robot_mjcf(
+    robot: RobotDeclaration | RobotDescription, fm: pin.Model, settings: MjcfSettings
 ) -> str:
-    """Return the MJCF text of the planar biped for MuJoCo (see the module docstring).
+    """Return the MJCF text of ``robot`` from its floating Pinocchio model (module docstring).
 
     Parameters
     ----------
-    biped : Biped
-        The robot (its floating Pinocchio model).
-    dt_s : float
-        MuJoCo's time step (s).
-    options : MujocoOptions
-        Contact (time constant, damping ratio, friction, sphere radius) and solver settings.
-    energy : bool
-        Let MuJoCo compute the energies at every step (the engine records them; a speed
-        benchmark of MuJoCo alone leaves them off).
+    robot : RobotDeclaration or RobotDescription
+        The robot's names: its joints (the actuators, in order), legs, links, contact
+        frames and root link.
+    fm : pinocchio.Model
+        Its planar floating model (root ``(x, z, pitch)`` as joint 1, then the joints).
+    settings : MjcfSettings
+        Time step, contact and solver settings.
+
+    Raises
+    ------
+    ModelError
+        If ``fm`` lacks one of the robot's joints or contact frames, or a contact frame
+        is rotated in its link.
     """
-    fm = biped.floating_model
-    for name in URDF_JOINTS:
+    for name in robot.joints:
         if not fm.existJointName(name):
-            raise ModelError(f"the floating model has no joint {name!r}: not the biped7 layout")
+            raise ModelError(
+                f"the floating model has no joint {name!r}: not the {robot.name} layout"
+            )
     g = np.asarray(fm.gravity.linear)
-    o = options
-    mu = o.friction_coefficient
-    motors = "".join(f'<motor name="{j}" joint="{j}" gear="1"/>' for j in URDF_JOINTS)
-    legs = _leg(biped, "left", o.sphere_radius_m) + _leg(biped, "right", o.sphere_radius_m)
-    return f"""<mujoco model="biped7">
+    s = settings
+    motors = "".join(f'<motor name="{j}" joint="{j}" gear="1"/>' for j in robot.joints)
+    legs = "".join(_leg(fm, leg, s.sphere_radius_m) for leg in robot.legs)
+    return f"""<mujoco model="{robot.name}">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="{dt_s:.17g}" gravity="{g[0]:.17g} {g[1]:.17g} {g[2]:.17g}"
-          integrator="{o.integrator}" solver="{o.solver}" cone="{o.cone}"
-          iterations="{o.iterations}" tolerance="{o.tolerance:.17g}">
-    <flag energy="{'enable' if energy else 'disable'}"/>
-  </option>
-  <default><geom contype="0" conaffinity="0" friction="{mu:.17g} 0.005 0.0001"
-                 solref="{o.timeconst_s:.17g} {o.dampratio:.17g}"/></default>
+  {_option(g, s)}
+  <default><geom contype="0" conaffinity="0" friction="{s.friction_coefficient:.17g} 0.005 0.0001"
+                 solref="{s.timeconst_s:.17g} {s.dampratio:.17g}"/></default>
   <worldbody>
     <geom name="floor" type="plane" size="0 0 1" contype="1" conaffinity="1"/>
-    <body name="torso" pos="0 0 0">
+    <body name="{robot.root_link}" pos="0 0 0">
       <joint name="root_x" type="slide" axis="1 0 0"/>
       <joint name="root_z" type="slide" axis="0 0 1"/>
       <joint name="root_pitch" type="hinge" axis="0 1 0"/>
@@ -117,6 +185,40 @@ def mjcf_from_biped(
   </worldbody>
   <actuator>{motors}</actuator>
 </mujoco>"""
+
+
+def mjcf_from_biped(
+    biped: Biped, dt_s: float, options: MujocoOptions, *, energy: bool = True
+) -> str:
+    """Return the MJCF text of the planar biped for MuJoCo (:func:`robot_mjcf`).
+
+    Parameters
+    ----------
+    biped : Biped
+        The robot (its description and floating Pinocchio model).
+    dt_s : float
+        MuJoCo's time step (s).
+    options : MujocoOptions
+        Contact (time constant, damping ratio, friction, sphere radius) and solver settings.
+    energy : bool
+        Let MuJoCo compute the energies at every step (the engine records them; a speed
+        benchmark of MuJoCo alone leaves them off).
+    """
+    o = options
+    settings = MjcfSettings(
+        dt_s=dt_s,
+        friction_coefficient=o.friction_coefficient,
+        timeconst_s=o.timeconst_s,
+        dampratio=o.dampratio,
+        sphere_radius_m=o.sphere_radius_m,
+        integrator=o.integrator,
+        solver=o.solver,
+        cone=o.cone,
+        iterations=o.iterations,
+        tolerance=o.tolerance,
+        energy=bool(energy),
+    )
+    return robot_mjcf(biped.robot, biped.floating_model, settings)
 
 
 def check_mjcf(mujoco: Any, model: Any, biped: Biped, q9s: np.ndarray, v9s: np.ndarray) -> float:
@@ -151,7 +253,8 @@ def check_mjcf(mujoco: Any, model: Any, biped: Biped, q9s: np.ndarray, v9s: np.n
     data = mujoco.MjData(model)
     M = np.zeros((model.nv, model.nv))
     jac_p = np.zeros((3, model.nv))
-    sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in CONTACT_FRAMES]
+    frames = biped.robot.contact_frames
+    sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in frames]
     worst = 0.0
     for q9, v9 in zip(np.atleast_2d(q9s), np.atleast_2d(v9s), strict=True):
         data.qpos[:] = q9
@@ -166,7 +269,7 @@ def check_mjcf(mujoco: Any, model: Any, biped: Biped, q9s: np.ndarray, v9s: np.n
         pin.updateFramePlacements(fm, fd)
         pe = pin.computePotentialEnergy(fm, fd, q9)
         checks["potential energy"] = (np.array([data.energy[0]]), np.array([pe]))
-        for name, sid in zip(CONTACT_FRAMES, sites, strict=True):
+        for name, sid in zip(frames, sites, strict=True):
             fid = biped.frame_ids[name]
             mujoco.mj_jacSite(model, data, jac_p, None, sid)
             J6 = pin.getFrameJacobian(fm, fd, fid, pin.LOCAL_WORLD_ALIGNED)
