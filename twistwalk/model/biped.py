@@ -34,7 +34,7 @@ from twistwalk.model.conventions import (
 )
 from twistwalk.model.urdf import UrdfInfo, read_urdf
 from twistwalk.robots.declarations import BIPED7
-from twistwalk.robots.description import Leg
+from twistwalk.robots.description import BASE_COORDINATES, HIP_POINT
 
 #: The robot this model is built for (joint order, legs, feet: its declaration).
 ROBOT = BIPED7
@@ -42,15 +42,14 @@ ROBOT = BIPED7
 #: Planar rows (x, z, pitch) of a 6D spatial quantity (linear x, y, z, angular x, y, z).
 PLANAR_ROWS = (0, 2, 4)
 
-#: Named points of the stance model's kinematics.
-STANCE_POINTS: tuple[str, ...] = (
-    "stance_heel",
-    "stance_toe",
-    "swing_heel",
-    "swing_toe",
-    "swing_ankle",
-    "hip",
-)
+#: Named points of the stance model's kinematics (the description's
+#: :attr:`~twistwalk.robots.RobotDeclaration.stance_points`: ``stance_heel``,
+#: ``stance_toe``, ``swing_heel``, ``swing_toe``, ``swing_ankle``, ``hip``).
+STANCE_POINTS: tuple[str, ...] = ROBOT.stance_points
+
+#: Sizes of the stance and floating models' configurations.
+NQ_STANCE = len(ROBOT.stance_coordinates)
+NQ_FLOATING = len(BASE_COORDINATES) + len(URDF_JOINTS)
 
 
 @dataclass(frozen=True)
@@ -208,38 +207,39 @@ class Biped:
         m.gravity.linear = np.array([0.0, 0.0, -GRAVITY_M_S2])
         foot_in_world = pin.SE3(np.eye(3), np.array([0.0, 0.0, self.sole_depth_m]))
         # frames fixed to the world: the stance foot and its corners
-        m.addFrame(pin.Frame("stance_foot", 0, 0, foot_in_world, pin.FrameType.OP_FRAME))
+        stance_foot = _role("stance", lead.foot_link)
+        m.addFrame(pin.Frame(stance_foot, 0, 0, foot_in_world, pin.FrameType.OP_FRAME))
         for corner in lead.contact_frames:
             pl = fm.frames[self.frame_ids[corner]].placement
-            m.addFrame(pin.Frame(_role("stance", lead, corner), 0, 0, foot_in_world * pl,
+            m.addFrame(pin.Frame(_role("stance", corner), 0, 0, foot_in_world * pl,
                                  pin.FrameType.OP_FRAME))  # fmt: skip
         # backward chain: stance ankle, knee, hip (each joint carries the link above it)
         parent, placement = 0, foot_in_world
         for i in reversed(range(len(lead.joints))):
             joint = lead.joints[i]
             body = lead.links[i - 1] if i > 0 else ROBOT.root_link
-            j = m.addJoint(parent, pin.JointModelRY(), placement, _role("stance", lead, joint))
+            j = m.addJoint(parent, pin.JointModelRY(), placement, _role("stance", joint))
             Pinv = P[joint].inverse()
             m.appendBodyToJoint(j, Pinv.act(inertia[body]), pin.SE3.Identity())
-            frame = body if body == ROBOT.root_link else _role("stance", lead, body)
+            frame = body if body == ROBOT.root_link else _role("stance", body)
             m.addFrame(pin.Frame(frame, j, 0, Pinv, pin.FrameType.OP_FRAME))
             parent, placement = j, Pinv
         torso_joint, torso_in_joint = parent, placement
-        m.addFrame(pin.Frame("hip", torso_joint, 0, torso_in_joint, pin.FrameType.OP_FRAME))
+        m.addFrame(pin.Frame(HIP_POINT, torso_joint, 0, torso_in_joint, pin.FrameType.OP_FRAME))
         # forward chain: swing hip, knee, ankle
         parent = torso_joint
         for k, (joint, body) in enumerate(zip(trail.joints, trail.links, strict=True)):
             pl = torso_in_joint * P[joint] if k == 0 else P[joint]
-            j = m.addJoint(parent, pin.JointModelRY(), pl, _role("swing", trail, joint))
+            j = m.addJoint(parent, pin.JointModelRY(), pl, _role("swing", joint))
             m.appendBodyToJoint(j, inertia[body], pin.SE3.Identity())
-            m.addFrame(pin.Frame(_role("swing", trail, body), j, 0, pin.SE3.Identity(),
+            m.addFrame(pin.Frame(_role("swing", body), j, 0, pin.SE3.Identity(),
                                  pin.FrameType.OP_FRAME))  # fmt: skip
             parent = j
-        m.addFrame(pin.Frame(_role("swing", trail, trail.joints[-1]), parent, 0,
+        m.addFrame(pin.Frame(_role("swing", trail.joints[-1]), parent, 0,
                              pin.SE3.Identity(), pin.FrameType.OP_FRAME))  # fmt: skip
         for corner in trail.contact_frames:
             pl = fm.frames[self.frame_ids[corner]].placement
-            m.addFrame(pin.Frame(_role("swing", trail, corner), parent, 0, pl,
+            m.addFrame(pin.Frame(_role("swing", corner), parent, 0, pl,
                                  pin.FrameType.OP_FRAME))  # fmt: skip
         return m
 
@@ -272,12 +272,12 @@ class Biped:
             Gravity vector (6,).
         """
         stance = check_side(stance)
-        q = as_vector(q, "q", 6)
-        v = as_vector(v, "v", 6)
+        q = as_vector(q, "q", NQ_STANCE)
+        v = as_vector(v, "v", NQ_STANCE)
         m, d = self.stance_models[stance], self.stance_datas[stance]
         D = _sym(pin.crba(m, d, q))
         G = pin.computeGeneralizedGravity(m, d, q).copy()
-        C = pin.rnea(m, d, q, v, np.zeros(6)) - G
+        C = pin.rnea(m, d, q, v, np.zeros(NQ_STANCE)) - G
         return D, C, G
 
     def stance_inverse_dynamics(
@@ -285,7 +285,8 @@ class Biped:
     ) -> np.ndarray:
         """Joint torques Γ (stance convention, N m) realising (q, v, a) in single support."""
         stance = check_side(stance)
-        q, v, a = as_vector(q, "q", 6), as_vector(v, "v", 6), as_vector(a, "a", 6)
+        n = NQ_STANCE
+        q, v, a = as_vector(q, "q", n), as_vector(v, "v", n), as_vector(a, "a", n)
         m, d = self.stance_models[stance], self.stance_datas[stance]
         return pin.rnea(m, d, q, v, a).copy()
 
@@ -298,14 +299,16 @@ class Biped:
         (``data.f[1]``); the ground also carries the foot's own weight.
         """
         stance = check_side(stance)
-        q, v, a = as_vector(q, "q", 6), as_vector(v, "v", 6), as_vector(a, "a", 6)
+        n = NQ_STANCE
+        q, v, a = as_vector(q, "q", n), as_vector(v, "v", n), as_vector(a, "a", n)
         m, d = self.stance_models[stance], self.stance_datas[stance]
         pin.rnea(m, d, q, v, a)
         # spatial force on the tibia subtree, about the world origin (joint 1's parent is the
         # world, so liMi[1], which RNEA updates, is its world placement; oMi is not updated)
         f_world = d.liMi[1].act(d.f[1])
         foot = self.floating_model.inertias[self.floating_joint_ids[ROBOT.leg(stance).joints[-1]]]
-        foot_com = m.frames[m.getFrameId("stance_foot")].placement.act(foot.lever)
+        stance_foot = m.getFrameId(_role("stance", ROBOT.leg(stance).foot_link))
+        foot_com = m.frames[stance_foot].placement.act(foot.lever)
         weight = np.array([0.0, 0.0, foot.mass * GRAVITY_M_S2])
         force = f_world.linear + weight
         moment_o = f_world.angular + np.cross(foot_com, weight)
@@ -324,8 +327,8 @@ class Biped:
         (2, 6); the hip is the torso frame origin (the paper's eq. (11) point).
         """
         stance = check_side(stance)
-        q = as_vector(q, "q", 6)
-        v = np.zeros(6) if v is None else as_vector(v, "v", 6)
+        q = as_vector(q, "q", NQ_STANCE)
+        v = np.zeros(NQ_STANCE) if v is None else as_vector(v, "v", NQ_STANCE)
         m, d = self.stance_models[stance], self.stance_datas[stance]
         pin.computeJointJacobians(m, d, q)
         pin.forwardKinematics(m, d, q, v)
@@ -340,11 +343,11 @@ class Biped:
 
     def hip_jacobian(self, q: np.ndarray, stance: str = "left") -> np.ndarray:
         """J of the paper's eq. (11): (ẋ_hip, ż_hip) = J q̇ in single support, shape (2, 6)."""
-        return self.stance_kinematics(q, None, stance)["hip"].jacobian
+        return self.stance_kinematics(q, None, stance)[HIP_POINT].jacobian
 
     def swing_foot_pitch(self, q: np.ndarray) -> float:
         """Absolute pitch of the swing foot (rad) with the stance foot flat: sum of q."""
-        return float(np.sum(as_vector(q, "q", 6)))
+        return float(np.sum(as_vector(q, "q", NQ_STANCE)))
 
     # ------------------------------------------------------------------ conversions
     def stance_to_floating(
@@ -359,19 +362,20 @@ class Biped:
         ``stance_ankle_x_m`` is the stance ankle's horizontal position.
         """
         stance = check_side(stance)
-        q = as_vector(q, "q", 6)
-        v = as_vector(v, "v", 6)
-        kin = self.stance_kinematics(q, v, stance)["hip"]
+        q = as_vector(q, "q", NQ_STANCE)
+        v = as_vector(v, "v", NQ_STANCE)
+        kin = self.stance_kinematics(q, v, stance)[HIP_POINT]
         P = stance_to_urdf_matrix(stance)
-        q9 = np.empty(9)
-        v9 = np.empty(9)
+        nb = len(BASE_COORDINATES)
+        q9 = np.empty(NQ_FLOATING)
+        v9 = np.empty(NQ_FLOATING)
         q9[0] = kin.position_m[0] + float(stance_ankle_x_m)
         q9[1] = kin.position_m[1]
-        q9[2] = q[0] + q[1] + q[2]
-        q9[3:] = P @ q
+        q9[2] = _root_pitch(q)
+        q9[nb:] = P @ q
         v9[:2] = kin.velocity_m_s
-        v9[2] = v[0] + v[1] + v[2]
-        v9[3:] = P @ v
+        v9[2] = _root_pitch(v)
+        v9[nb:] = P @ v
         return q9, v9
 
     def floating_to_stance(
@@ -384,33 +388,34 @@ class Biped:
         from the stance model's flat-foot manifold.
         """
         stance = check_side(stance)
-        q9 = as_vector(q9, "q9", 9)
-        v9 = as_vector(v9, "v9", 9)
+        q9 = as_vector(q9, "q9", NQ_FLOATING)
+        v9 = as_vector(v9, "v9", NQ_FLOATING)
         P = stance_to_urdf_matrix(stance)
-        q = P.T @ q9[3:]
-        v = P.T @ v9[3:]
+        nb = len(BASE_COORDINATES)
+        q = P.T @ q9[nb:]
+        v = P.T @ v9[nb:]
         fm, fd = self.floating_model, self.floating_data
         pin.framesForwardKinematics(fm, fd, q9)
-        foot = fd.oMf[self.frame_ids[f"{stance}_foot"]]
+        foot = fd.oMf[self.frame_ids[ROBOT.leg(stance).foot_link]]
         pitch = float(np.arctan2(foot.rotation[0, 2], foot.rotation[0, 0]))
         return q, v, float(foot.translation[0]), pitch
 
     # ------------------------------------------------------------------ floating model
     def floating_dynamics(self, q9: np.ndarray, v9: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mass matrix M (9, 9) and bias b (9,) = C v + g of the floating model."""
-        q9 = as_vector(q9, "q9", 9)
-        v9 = as_vector(v9, "v9", 9)
+        q9 = as_vector(q9, "q9", NQ_FLOATING)
+        v9 = as_vector(v9, "v9", NQ_FLOATING)
         fm, fd = self.floating_model, self.floating_data
         M = _sym(pin.crba(fm, fd, q9))
-        b = pin.rnea(fm, fd, q9, v9, np.zeros(9)).copy()
+        b = pin.rnea(fm, fd, q9, v9, np.zeros(NQ_FLOATING)).copy()
         return M, b
 
     def floating_points(
         self, q9: np.ndarray, v9: np.ndarray | None = None
     ) -> dict[str, PointKinematics]:
         """Kinematics of the 4 contact corners and the hip in the floating model (J: (2, 9))."""
-        q9 = as_vector(q9, "q9", 9)
-        v9 = np.zeros(9) if v9 is None else as_vector(v9, "v9", 9)
+        q9 = as_vector(q9, "q9", NQ_FLOATING)
+        v9 = np.zeros(NQ_FLOATING) if v9 is None else as_vector(v9, "v9", NQ_FLOATING)
         fm, fd = self.floating_model, self.floating_data
         pin.computeJointJacobians(fm, fd, q9)
         pin.forwardKinematics(fm, fd, q9, v9)
@@ -419,7 +424,7 @@ class Biped:
         for name in (*CONTACT_FRAMES, ROBOT.root_link):
             fid = self.frame_ids[name]
             J = pin.getFrameJacobian(fm, fd, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2], :]
-            out["hip" if name == ROBOT.root_link else name] = PointKinematics(
+            out[HIP_POINT if name == ROBOT.root_link else name] = PointKinematics(
                 position_m=fd.oMf[fid].translation[[0, 2]].copy(),
                 velocity_m_s=J @ v9,
                 jacobian=J.copy(),
@@ -429,7 +434,7 @@ class Biped:
     def foot_jacobian(self, q9: np.ndarray, side: str) -> np.ndarray:
         """Planar Jacobian (3, 9) of the foot frame (ankle): rows ẋ, ż, pitch rate."""
         side = check_side(side, "side")
-        q9 = as_vector(q9, "q9", 9)
+        q9 = as_vector(q9, "q9", NQ_FLOATING)
         fm, fd = self.floating_model, self.floating_data
         J = pin.computeFrameJacobian(
             fm, fd, q9, self.frame_ids[ROBOT.leg(side).foot_link], pin.LOCAL_WORLD_ALIGNED
@@ -440,8 +445,8 @@ class Biped:
         self, q9: np.ndarray, v9: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Whole-body centre of mass (x, z) and its velocity, from the floating model."""
-        q9 = as_vector(q9, "q9", 9)
-        v9 = np.zeros(9) if v9 is None else as_vector(v9, "v9", 9)
+        q9 = as_vector(q9, "q9", NQ_FLOATING)
+        v9 = np.zeros(NQ_FLOATING) if v9 is None else as_vector(v9, "v9", NQ_FLOATING)
         pin.centerOfMass(self.floating_model, self.floating_data, q9, v9)
         return (
             self.floating_data.com[0][[0, 2]].copy(),
@@ -460,13 +465,13 @@ class Biped:
 
     def standing_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Return the all-zero posture standing on both flat feet: (q9, v9), ankles at x = 0."""
-        q9 = np.zeros(9)
+        q9 = np.zeros(NQ_FLOATING)
         q9[1] = -self._leg_bottom_z()
-        return q9, np.zeros(9)
+        return q9, np.zeros(NQ_FLOATING)
 
     def _leg_bottom_z(self) -> float:
         fm, fd = self.floating_model, self.floating_data
-        pin.framesForwardKinematics(fm, fd, np.zeros(9))
+        pin.framesForwardKinematics(fm, fd, np.zeros(NQ_FLOATING))
         return float(fd.oMf[self.frame_ids[ROBOT.legs[0].heel]].translation[2])
 
     @cached_property
@@ -477,9 +482,21 @@ class Biped:
         return SymbolicBiped(self)
 
 
-def _role(role: str, leg: Leg, name: str) -> str:
+def _role(role: str, name: str) -> str:
     """Return the stance model's name of a leg's joint, link or frame (``swing_toe``)."""
-    return f"{role}_{name.removeprefix(f'{leg.side}_')}"
+    return ROBOT.role_name(role, name)
+
+
+def _root_pitch(q: np.ndarray) -> float:
+    """Return the root link's pitch (or rate) of stance coordinates: the declared sum."""
+    first, *rest = _ROOT_PITCH
+    total = q[first]
+    for i in rest:
+        total = total + q[i]
+    return total
+
+
+_ROOT_PITCH = ROBOT.root_pitch_indices
 
 
 def load_biped(urdf_path: str | Path | None = None) -> Biped:

@@ -36,6 +36,9 @@ STANCE_JOINTS: tuple[str, ...] = BIPED7.stance_coordinates
 #: Contact corners of the feet, frame names in the URDF.
 CONTACT_FRAMES: tuple[str, ...] = BIPED7.contact_frames
 
+#: The relabelling at impact as a signed permutation of the stance coordinates.
+_RELABEL_INDEX, _RELABEL_SIGN = (np.array(x) for x in BIPED7.relabel_permutation)
+
 #: Gravity used everywhere (m/s^2), spec section 1 (Pinocchio's default).
 GRAVITY_M_S2 = 9.81
 
@@ -53,31 +56,31 @@ def other_side(stance: str) -> Side:
 
 
 def stance_to_urdf_matrix(stance: str) -> np.ndarray:
-    """Signed permutation ``P`` (6x6) with ``q_urdf = P @ q_stance`` for this stance side."""
+    """Signed permutation ``P`` with ``q_urdf = P @ q_stance`` for this stance side.
+
+    Read from the description's names: the stance coordinate ``stance_<joint>`` is the
+    stance leg's ``<side>_<joint>`` angle with its sign reversed (the chain is walked
+    from the foot up), ``swing_<joint>`` the swing leg's, unchanged.
+    """
     stance = check_side(stance)
-    P = np.zeros((6, 6))
-    s0 = 0 if stance == "left" else 3  # URDF index of the stance hip
-    w0 = 3 - s0  # URDF index of the swing hip
-    # stance leg: hip, knee, ankle (URDF) = -q3, -q2, -q1
-    P[s0 + 0, 2] = -1.0
-    P[s0 + 1, 1] = -1.0
-    P[s0 + 2, 0] = -1.0
-    # swing leg: hip, knee, ankle (URDF) = q4, q5, q6
-    P[w0 + 0, 3] = 1.0
-    P[w0 + 1, 4] = 1.0
-    P[w0 + 2, 5] = 1.0
+    lead, trail = BIPED7.leg(stance), BIPED7.leg(other_side(stance))
+    P = np.zeros((len(URDF_JOINTS), len(STANCE_JOINTS)))
+    for leg, role, sign in ((lead, "stance", -1.0), (trail, "swing", 1.0)):
+        for joint in leg.joints:
+            P[URDF_JOINTS.index(joint), STANCE_JOINTS.index(BIPED7.role_name(role, joint))] = sign
     return P
 
 
 def relabel(q_stance: np.ndarray) -> np.ndarray:
     """Stance coordinates after the legs swap roles (the swing foot becomes the stance foot).
 
-    With both feet defining the chain, ``q' = -flip(q)``: e.g. the new stance ankle
-    angle (new stance tibia minus new stance foot) is minus the old swing ankle
-    angle. Applies equally to velocities. Relabelling twice is the identity.
+    The description's relabelling (:attr:`RobotDeclaration.relabel`): with both feet
+    defining the chain, ``q' = -flip(q)``; e.g. the new stance ankle angle (new stance
+    tibia minus new stance foot) is minus the old swing ankle angle. Applies equally to
+    velocities. Relabelling twice is the identity.
     """
-    q = as_vector(q_stance, "q_stance", 6)
-    return -q[::-1].copy()
+    q = as_vector(q_stance, "q_stance", len(STANCE_JOINTS))
+    return _RELABEL_SIGN * q[_RELABEL_INDEX]
 
 
 def as_vector(x: object, name: str, size: int) -> np.ndarray:

@@ -36,7 +36,6 @@ from twistwalk.model.conventions import (
     relabel,
     stance_to_urdf_matrix,
 )
-from twistwalk.robots.declarations import BIPED7 as ROBOT
 
 if TYPE_CHECKING:
     from twistwalk.model.biped import Biped
@@ -143,8 +142,8 @@ def impact_map(
     q9, v9m = biped.stance_to_floating(q, v_minus, stance)
     pts = biped.floating_points(q9)
     v9p, landing, toe = _solve_impact(biped, q9, v9m, pts, stance, swing, mode)
-    heel_vz = float(pts[ROBOT.leg(stance).heel].jacobian[1] @ v9p)
-    toe_vz = float(pts[ROBOT.leg(stance).toe].jacobian[1] @ v9p)
+    heel_vz = float(pts[biped.robot.leg(stance).heel].jacobian[1] @ v9p)
+    toe_vz = float(pts[biped.robot.leg(stance).toe].jacobian[1] @ v9p)
     h = biped.sole_depth_m
     cop = float(-(landing[2] + h * landing[0]) / landing[1]) if landing[1] != 0 else float("nan")
     margins = _impact_margins(
@@ -152,7 +151,8 @@ def impact_map(
     )
     P_new = stance_to_urdf_matrix(swing)
     gap = max(
-        abs(pts[ROBOT.leg(swing).heel].position_m[1]), abs(pts[ROBOT.leg(swing).toe].position_m[1])
+        abs(pts[biped.robot.leg(swing).heel].position_m[1]),
+        abs(pts[biped.robot.leg(swing).toe].position_m[1]),
     )
     return ImpactResult(
         mode=mode,
@@ -190,7 +190,7 @@ def _solve_impact(
     E_land = biped.foot_jacobian(q9, swing)
     rows = [E_land]
     if mode == "toe-held":
-        rows.append(pts[ROBOT.leg(stance).toe].jacobian)
+        rows.append(pts[biped.robot.leg(stance).toe].jacobian)
     E = np.vstack(rows)
     k = E.shape[0]
     K = np.block([[M, -E.T], [E, np.zeros((k, k))]])

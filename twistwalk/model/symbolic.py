@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 import casadi as cs
 import numpy as np
 
+from twistwalk.model.biped import NQ_FLOATING, NQ_STANCE
 from twistwalk.model.conventions import (
     GRAVITY_M_S2,
     URDF_JOINTS,
@@ -39,7 +40,7 @@ from twistwalk.model.conventions import (
     other_side,
     stance_to_urdf_matrix,
 )
-from twistwalk.robots.declarations import BIPED7 as ROBOT
+from twistwalk.robots.description import BASE_COORDINATES
 
 if TYPE_CHECKING:
     from twistwalk.model.biped import Biped
@@ -47,7 +48,9 @@ if TYPE_CHECKING:
 __all__ = ["SymbolicBiped"]
 
 _ROWS = [0, 2, 4]  # x, z, pitch of a 6D mixed-representation quantity
-_COLS9 = [0, 2, 4, 6, 7, 8, 9, 10, 11]  # planar base columns + the 6 joints
+# planar base columns (x, z, pitch of the 6D base) + the robot's joints
+_NB = len(BASE_COORDINATES)  # x, z, pitch: the floating model's base coordinates
+_COLS9 = [0, 2, 4, *range(6, 6 + len(URDF_JOINTS))]
 
 
 def _planar_pose(x: cs.SX, z: cs.SX, pitch: cs.SX) -> cs.SX:
@@ -78,6 +81,8 @@ class SymbolicBiped:
         from adam.casadi import KinDynComputations
 
         self.biped = biped
+        #: The robot's description (names of its joints, legs, frames).
+        self.robot = biped.robot
         self.kd = KinDynComputations(
             str(biped.urdf_path),
             list(URDF_JOINTS),
@@ -100,10 +105,10 @@ class SymbolicBiped:
 
     def _v12(self, v9: cs.SX) -> cs.SX:
         z = cs.SX(1, 1)
-        return cs.vertcat(v9[0], z, v9[1], z, v9[2], z, v9[3:])
+        return cs.vertcat(v9[0], z, v9[1], z, v9[2], z, v9[_NB:])
 
     def _M9_b9(self, q9: cs.SX, v9: cs.SX) -> tuple[cs.SX, cs.SX, cs.SX]:
-        H, s = self._base(q9), q9[3:]
+        H, s = self._base(q9), q9[_NB:]
         v12 = self._v12(v9)
         M = self.kd.mass_matrix(H, s)[_COLS9, _COLS9]
         h = self.kd.bias_force(H, s, v12[:6], v12[6:])[_COLS9]
@@ -111,27 +116,27 @@ class SymbolicBiped:
         return M, h, g
 
     def _frame_J9(self, frame: str, q9: cs.SX) -> cs.SX:
-        J = self.kd.jacobian(frame, self._base(q9), q9[3:])
+        J = self.kd.jacobian(frame, self._base(q9), q9[_NB:])
         return J[_ROWS, _COLS9]
 
     def _frame_Jdot_v9(self, frame: str, q9: cs.SX, v9: cs.SX) -> cs.SX:
         v12 = self._v12(v9)
-        Jd = self.kd.jacobian_dot(frame, self._base(q9), q9[3:], v12[:6], v12[6:])
+        Jd = self.kd.jacobian_dot(frame, self._base(q9), q9[_NB:], v12[:6], v12[6:])
         return (Jd @ v12)[_ROWS]
 
     def _frame_xz(self, frame: str, q9: cs.SX) -> cs.SX:
-        T = self.kd.forward_kinematics(frame, self._base(q9), q9[3:])
+        T = self.kd.forward_kinematics(frame, self._base(q9), q9[_NB:])
         return cs.vertcat(T[0, 3], T[2, 3])
 
     # ------------------------------------------------------------------ floating
     def _build_floating(self) -> None:
-        q9, v9 = cs.SX.sym("q9", 9), cs.SX.sym("v9", 9)
+        q9, v9 = cs.SX.sym("q9", NQ_FLOATING), cs.SX.sym("v9", NQ_FLOATING)
         M, h, _ = self._M9_b9(q9, v9)
         self.floating_dynamics = cs.Function(
             "floating_dynamics", [q9, v9], [M, h], ["q9", "v9"], ["M", "b"]
         )
         self._floating_points = {}
-        for name in (*ROBOT.contact_frames, ROBOT.root_link):
+        for name in (*self.robot.contact_frames, self.robot.root_link):
             J = self._frame_J9(name, q9)[:2, :]
             self._floating_points[name] = cs.Function(
                 f"point_{name}",
@@ -144,18 +149,19 @@ class SymbolicBiped:
             leg.side: cs.Function(
                 f"foot_jacobian_{leg.side}", [q9], [self._frame_J9(leg.foot_link, q9)]
             )
-            for leg in ROBOT.legs
+            for leg in self.robot.legs
         }
 
     def floating_point(self, name: str) -> cs.Function:
-        """Return the function (q9, v9) -> (p, v, J) of a contact corner or the hip ('torso')."""
+        """Return the function (q9, v9) -> (p, v, J) of a contact corner or the root link."""
         return self._floating_points[name]
 
     # ------------------------------------------------------------------ stance
     def _build_stance(self, stance: str) -> None:
         stance = check_side(stance)
         swing = other_side(stance)
-        q, v, a = cs.SX.sym("q", 6), cs.SX.sym("v", 6), cs.SX.sym("a", 6)
+        n = NQ_STANCE
+        q, v, a = cs.SX.sym("q", n), cs.SX.sym("v", n), cs.SX.sym("a", n)
         q9, v9, Jb, Phi, psi = self._stance_state(stance, q, v)
         M, h, g = self._M9_b9(q9, v9)
         D = Phi.T @ M @ Phi
@@ -182,7 +188,8 @@ class SymbolicBiped:
         P = cs.DM(stance_to_urdf_matrix(stance))
         s, sd = P @ q, P @ v
         # torso pose from the flat stance foot at (0, sole depth)
-        T_tf = self.kd.forward_kinematics(f"{stance}_foot", cs.SX.eye(4), s)
+        foot = self.robot.leg(stance).foot_link
+        T_tf = self.kd.forward_kinematics(foot, cs.SX.eye(4), s)
         R, p = T_tf[:3, :3], T_tf[:3, 3]
         X_wf = cs.SX.eye(4)
         X_wf[2, 3] = self.sole_depth_m
@@ -193,13 +200,13 @@ class SymbolicBiped:
         pitch = cs.atan2(H[0, 2], H[0, 0])
         q9 = cs.vertcat(H[0, 3], H[2, 3], pitch, s)
         # velocity map v9 = Phi v
-        Jf = self._frame_J9(f"{stance}_foot", q9)
+        Jf = self._frame_J9(foot, q9)
         Jb, Js = Jf[:, :3], Jf[:, 3:]
         vb = -cs.solve(Jb, Js @ sd)
         v9 = cs.vertcat(vb, sd)
         Phi = cs.jacobian(v9, v)
-        Jdv = self._frame_Jdot_v9(f"{stance}_foot", q9, v9)
-        psi = cs.vertcat(-cs.solve(Jb, Jdv), cs.SX(6, 1))
+        Jdv = self._frame_Jdot_v9(foot, q9, v9)
+        psi = cs.vertcat(-cs.solve(Jb, Jdv), cs.SX(NQ_STANCE, 1))
         return q9, v9, Jb, Phi, psi
 
     def _build_stance_reaction(
@@ -232,16 +239,9 @@ class SymbolicBiped:
         self, stance: str, swing: str, q: cs.SX, v: cs.SX, q9: cs.SX, v9: cs.SX
     ) -> None:
         """Build ``stance_points[stance]``: positions and velocities of the named points."""
-        frames = {
-            "stance_heel": ROBOT.leg(stance).heel,
-            "stance_toe": ROBOT.leg(stance).toe,
-            "swing_heel": ROBOT.leg(swing).heel,
-            "swing_toe": ROBOT.leg(swing).toe,
-            "swing_ankle": ROBOT.leg(swing).foot_link,
-            "hip": ROBOT.root_link,
-        }
         pos, vel = [], []
-        for frame in frames.values():
+        # the frames of the description's stance points (STANCE_POINTS), in their order
+        for frame in self.robot.stance_point_frames(stance):
             pos.append(self._frame_xz(frame, q9))
             vel.append(self._frame_J9(frame, q9)[:2, :] @ v9)
         self.stance_points[stance] = cs.Function(
@@ -257,20 +257,21 @@ class SymbolicBiped:
     ) -> None:
         """Build ``impact[stance, mode]`` for both modes (spec section 3)."""
         Pn = cs.DM(stance_to_urdf_matrix(swing))
-        vminus = cs.SX.sym("v_minus", 6)
+        vminus = cs.SX.sym("v_minus", NQ_STANCE)
         v9m = cs.substitute(v9, v, vminus)
-        E_land = self._frame_J9(ROBOT.leg(swing).foot_link, q9)
-        E_toe = self._frame_J9(ROBOT.leg(stance).toe, q9)[:2, :]
-        heel_J = self._frame_J9(ROBOT.leg(stance).heel, q9)[1, :]
+        old = self.robot.leg(stance)
+        E_land = self._frame_J9(self.robot.leg(swing).foot_link, q9)
+        E_toe = self._frame_J9(old.toe, q9)[:2, :]
+        heel_J = self._frame_J9(old.heel, q9)[1, :]
         toe_J = E_toe[1, :]
         for mode, E in (("toe-held", cs.vertcat(E_land, E_toe)), ("released", E_land)):
             k = E.shape[0]
             K = cs.blockcat([[M, -E.T], [E, cs.SX(k, k)]])
             sol = cs.solve(K, cs.vertcat(M @ v9m, cs.SX(k, 1)))
-            v9p, imp = sol[:9], sol[9:]
+            v9p, imp = sol[:NQ_FLOATING], sol[NQ_FLOATING:]
             if mode == "released":
                 imp = cs.vertcat(imp, cs.SX(2, 1))
-            v_new = Pn.T @ v9p[3:]
+            v_new = Pn.T @ v9p[_NB:]
             self.impact[(stance, mode)] = cs.Function(
                 f"impact_{stance}_{mode.replace('-', '_')}",
                 [q, vminus],

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ import numpy as np
 from twistwalk.errors import ModelError
 from twistwalk.model.conventions import CONTACT_FRAMES, URDF_JOINTS
 from twistwalk.robots.declarations import BIPED7 as ROBOT
+from twistwalk.robots.registry import urdf_path_of
 
 __all__ = ["REQUIRED_LINKS", "UrdfInfo", "default_urdf_path", "read_urdf", "scaled_urdf_text"]
 
@@ -25,11 +25,12 @@ REQUIRED_LINKS: tuple[str, ...] = ROBOT.links + CONTACT_FRAMES
 
 
 def default_urdf_path() -> Path:
-    """Path of the bundled ``biped7.urdf`` (installed package data, else the source tree)."""
-    packaged = Path(str(resources.files("twistwalk"))) / "data" / "biped7.urdf"
-    if packaged.is_file():
-        return packaged
-    return Path(__file__).resolve().parents[2] / "urdf" / "biped7.urdf"
+    """Path of the robot's bundled URDF (installed package data, else the source tree).
+
+    The file the description names (``biped7.urdf``):
+    :func:`twistwalk.robots.urdf_path_of`.
+    """
+    return urdf_path_of(ROBOT)
 
 
 @dataclass(frozen=True)
@@ -78,8 +79,8 @@ def read_urdf(urdf_path: str | Path | None = None) -> UrdfInfo:
     if missing:
         raise ModelError(f"URDF file {str(path)!r} lacks the link(s) {', '.join(missing)}")
     joints = {el.get("name"): el for el in root.findall("joint")}
-    effort = np.zeros(6)
-    velocity = np.zeros(6)
+    effort = np.zeros(len(URDF_JOINTS))
+    velocity = np.zeros(len(URDF_JOINTS))
     for i, name in enumerate(URDF_JOINTS):
         el = joints.get(name)
         if el is None:

@@ -11,6 +11,8 @@ from __future__ import annotations
 from twistwalk.robots.description import (
     BASE_COORDINATES,
     FOOT_KINDS,
+    HIP_POINT,
+    LEG_ROLES,
     Leg,
     RobotDeclaration,
     RobotDescription,
@@ -28,6 +30,8 @@ __all__ = [
     "BASE_COORDINATES",
     "DEFAULT_ROBOT",
     "FOOT_KINDS",
+    "HIP_POINT",
+    "LEG_ROLES",
     "Leg",
     "RobotDeclaration",
     "RobotDescription",

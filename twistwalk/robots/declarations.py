@@ -44,6 +44,8 @@ BIPED7 = RobotDeclaration(
     unactuated_stance=(),
     # q' = -flip(q): each coordinate is a relative angle read from the other foot
     relabel=_antidiagonal(6, -1.0),
+    # the stance leg's relative angles add up to the torso's pitch over a flat foot
+    root_pitch_sum=("stance_ankle", "stance_knee", "stance_hip"),
     summary="seven links, six motors, flat feet (heel and toe corners): fully actuated",
 )
 
@@ -74,5 +76,6 @@ RABBIT = RobotDeclaration(
         (0.0, 1.0, 0.0, 0.0, 0.0),
         (0.0, 0.0, 1.0, 0.0, 0.0),
     ),
+    root_pitch_sum=("pitch_torso",),
     summary="five links, four motors, point feet: under-actuated by one degree (RABBIT)",
 )

@@ -26,6 +26,8 @@ from twistwalk.errors import ModelError, ParameterError
 __all__ = [
     "BASE_COORDINATES",
     "FOOT_KINDS",
+    "HIP_POINT",
+    "LEG_ROLES",
     "Leg",
     "RobotDeclaration",
     "RobotDescription",
@@ -37,6 +39,11 @@ BASE_COORDINATES: tuple[str, str, str] = ("x", "z", "pitch")
 #: Kinds of feet: a flat sole with a heel and a toe corner, or one contact point.
 FOOT_KINDS = ("flat", "point")
 FootKind = Literal["flat", "point"]
+#: The roles a leg takes in single support; a single-support model names a leg's joint,
+#: link or contact frame by its role instead of its side (``left_toe`` -> ``swing_toe``).
+LEG_ROLES = ("stance", "swing")
+#: The single-support model's name of the root link's origin (the paper's "hip").
+HIP_POINT = "hip"
 
 
 @dataclass(frozen=True)
@@ -117,7 +124,11 @@ class RobotDeclaration:
         The stance coordinates no motor drives (empty for a fully actuated robot).
     relabel : tuple of tuple of float
         The matrix ``R`` with ``q_stance+ = R q_stance-`` when the legs swap roles at
-        an impact (it maps velocities alike); ``R R = I``.
+        an impact (it maps velocities alike); ``R R = I``, one ``+-1`` in each row.
+    root_pitch_sum : tuple of str
+        The stance coordinates whose sum is the root link's pitch when the stance foot
+        is flat (the stance leg's relative angles for a flat foot, the torso pitch
+        coordinate itself for RABBIT).
     summary : str
         One line on the robot.
     """
@@ -132,6 +143,7 @@ class RobotDeclaration:
     stance_coordinates: tuple[str, ...]
     unactuated_stance: tuple[str, ...]
     relabel: tuple[tuple[float, ...], ...]
+    root_pitch_sum: tuple[str, ...] = ()
     summary: str = ""
 
     def __post_init__(self) -> None:
@@ -162,6 +174,11 @@ class RobotDeclaration:
         stray = sorted(set(self.unactuated_stance) - set(self.stance_coordinates))
         if stray:
             raise ParameterError(f"{where}: unactuated {stray} are not stance coordinates")
+        if not self.root_pitch_sum:
+            raise ParameterError(f"{where}: declare root_pitch_sum (the root link's pitch)")
+        stray = sorted(set(self.root_pitch_sum) - set(self.stance_coordinates))
+        if stray:
+            raise ParameterError(f"{where}: root_pitch_sum {stray} are not stance coordinates")
         self._check_relabel(where)
 
     def _check_relabel(self, where: str) -> None:
@@ -171,6 +188,67 @@ class RobotDeclaration:
             raise ParameterError(f"{where}: relabel has shape {R.shape}, expected ({n}, {n})")
         if not np.allclose(R @ R, np.eye(n), atol=1e-12):
             raise ParameterError(f"{where}: relabelling twice must be the identity (R R = I)")
+        if not all(np.count_nonzero(row) == 1 and abs(row).max() == 1.0 for row in R):
+            raise ParameterError(f"{where}: relabel must have one +1 or -1 in each row")
+
+    @property
+    def relabel_permutation(self) -> tuple[tuple[int, ...], tuple[float, ...]]:
+        """``(index, sign)`` of the relabelling: ``q+[i] = sign[i] * q-[index[i]]``."""
+        index = tuple(int(np.flatnonzero(row)[0]) for row in self.relabel)
+        return index, tuple(float(row[i]) for row, i in zip(self.relabel, index, strict=True))
+
+    def role_name(self, role: str, name: str) -> str:
+        """Return the single-support model's name of a leg's joint, link or frame (``swing_toe``).
+
+        ``role`` is one of :data:`LEG_ROLES`; ``name`` one of a leg's joints, links or
+        contact frames, whose side prefix the role replaces.
+        """
+        if role not in LEG_ROLES:
+            raise ParameterError(f"role={role!r} is not one of {LEG_ROLES}")
+        for leg in self.legs:
+            if name in (*leg.joints, *leg.links, *leg.contact_frames):
+                return f"{role}_{name.removeprefix(f'{leg.side}_')}"
+        raise ParameterError(f"robot {self.name!r} has no leg joint, link or frame {name!r}")
+
+    def stance_index(self, role: str, joint_role: str) -> int:
+        """Index among ``stance_coordinates`` of the ``role`` leg's ``joint_role`` joint.
+
+        E.g. ``stance_index("swing", "knee")``; :class:`ParameterError` names the
+        coordinates when the robot has no such joint.
+        """
+        name = self.role_name(role, self.legs[0].joint(joint_role))
+        if name not in self.stance_coordinates:
+            raise ParameterError(
+                f"robot {self.name!r}: {name!r} is not among its stance coordinates "
+                f"{self.stance_coordinates}"
+            )
+        return self.stance_coordinates.index(name)
+
+    @property
+    def root_pitch_indices(self) -> tuple[int, ...]:
+        """Indices of :attr:`root_pitch_sum` among the stance coordinates."""
+        return tuple(self.stance_coordinates.index(c) for c in self.root_pitch_sum)
+
+    @property
+    def stance_points(self) -> tuple[str, ...]:
+        """Named points of the single-support model, in :meth:`stance_point_frames` order.
+
+        The stance foot's contact frames, the swing foot's, the swing foot link's origin
+        (named as its joint: ``swing_ankle``) and the hip (:data:`HIP_POINT`).
+        """
+        leg = self.legs[0]
+        return (
+            *(self.role_name("stance", f) for f in leg.contact_frames),
+            *(self.role_name("swing", f) for f in leg.contact_frames),
+            self.role_name("swing", leg.joints[-1]),
+            HIP_POINT,
+        )
+
+    def stance_point_frames(self, stance: str) -> tuple[str, ...]:
+        """Return the floating model's frames of :attr:`stance_points`, ``stance`` leg standing."""
+        lead = self.leg(stance)
+        trail = next(leg for leg in self.legs if leg.side != lead.side)
+        return (*lead.contact_frames, *trail.contact_frames, trail.foot_link, self.root_link)
 
     @property
     def contact_frames(self) -> tuple[str, ...]:
