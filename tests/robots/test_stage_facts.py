@@ -100,3 +100,17 @@ def test_biped7_stance_points_are_the_models_frames():
         ):
             where = fd.oMf[biped.frame_ids[frame]].translation[[0, 2]]
             np.testing.assert_allclose(kin[point].position_m, where, atol=1e-12)
+
+
+def test_stance_points_by_role():
+    pts = BIPED7.points
+    assert (pts.swing_heel, pts.swing_toe, pts.stance_toe) == ("swing_heel", "swing_toe",
+                                                               "stance_toe")  # fmt: skip
+    assert (pts.swing_foot, pts.hip) == ("swing_ankle", HIP_POINT)
+    assert [pts.index(n) for n in pts.names] == list(range(6))
+    with pytest.raises(ParameterError, match="'swing_knee' is not a stance point"):
+        pts.index("swing_knee")
+    with pytest.raises(ParameterError, match="point feet"):
+        _ = RABBIT.points.swing_heel
+    with pytest.raises(ParameterError, match="repeat a name"):
+        dataclasses.replace(pts, swing_foot="hip")

@@ -33,7 +33,7 @@ from twistwalk.gaitopt._compiled import (
     nlp_functions,
 )
 from twistwalk.gaitopt.options import GaitOptions
-from twistwalk.model.conventions import GRAVITY_M_S2, stance_to_urdf_matrix
+from twistwalk.model.conventions import GRAVITY_M_S2, root_pitch, stance_to_urdf_matrix
 
 #: Stance leg on which the gait is designed.
 STANCE = "left"
@@ -315,6 +315,7 @@ class _Formulation:
         tau = sym.stance_inverse_dynamics[STANCE](q, v, a)
         fx, fz, my, _ = sym.stance_reaction[STANCE](q, v, a)
         p, _ = sym.stance_points[STANCE](q, v)
+        pts = b.robot.points  # the columns of p, by role
         mu, m = o.friction_coefficient, o.zmp_margin_m
         moment = my + b.sole_depth_m * fx  # ZMP x = -moment / Fz
         y = cs.vertcat(
@@ -324,10 +325,10 @@ class _Formulation:
             mu * fz + fx,
             -moment - (b.heel_x_m + m) * fz,  # _ZMP
             (b.toe_x_m - m) * fz + moment,
-            p[1, 2],  # _SWING_Z: swing heel z
-            p[1, 3],  # swing toe z
-            q[0] + q[1] + q[2],  # _TORSO: torso pitch
-            p[1, 5],  # _HIP_Z: hip z
+            p[1, pts.index(pts.swing_heel)],  # _SWING_Z: swing heel z
+            p[1, pts.index(pts.swing_toe)],  # swing toe z
+            root_pitch(q),  # _TORSO: torso pitch
+            p[1, pts.index(pts.hip)],  # _HIP_Z: hip z
         )
         # common-subexpression elimination halves the size of the point's Hessian
         y = cs.cse(y)
@@ -351,17 +352,18 @@ class _Formulation:
         x, w = cs.SX.sym("x", 36), cs.SX.sym("w")
         q0, v0, qT, vT = x[0:6], x[6:12], x[18:24], x[24:30]
         pT, pdT = sym.stance_points[STANCE](qT, vT)
+        ankle = b.robot.points.index(b.robot.points.swing_foot)  # the landing foot's column
         v_new, _, imp, heel_vz, toe_vz = sym.impact[(STANCE, o.impact_mode)](qT, vT)
         mu, cm = o.friction_coefficient, o.landing_cop_margin_m
         ix, iz, iy = imp[0], imp[1], imp[2]
         lmom = iy + b.sole_depth_m * ix
         # normal impulses >= 0 are implied by the friction cones (2 mu Iz >= 0): not repeated
         rows = [
-            pT[0, 4] - o.step_length_m,
-            pT[1, 4] - b.sole_depth_m,
+            pT[0, ankle] - o.step_length_m,
+            pT[1, ankle] - b.sole_depth_m,
             cs.sum1(qT),  # foot pitch
             cs.sum1(vT),  # foot pitch rate
-            pdT[1, 4],  # landing speed
+            pdT[1, ankle],  # landing speed
             q0 + qT[::-1],  # periodicity
             v0 - v_new,
             mu * iz - ix,  # landing impulse

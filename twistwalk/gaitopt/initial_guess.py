@@ -36,7 +36,8 @@ import casadi as cs
 import numpy as np
 
 from twistwalk.errors import InfeasibleGaitError, ParameterError
-from twistwalk.model.conventions import relabel
+from twistwalk.model.conventions import relabel, root_pitch
+from twistwalk.robots.declarations import BIPED7
 
 #: Kinds of :func:`initial_guess`.
 GUESS_KINDS: tuple[str, ...] = ("default", "straight", "crouched")
@@ -92,8 +93,13 @@ class InitialGuess:
         )
 
 
-#: Unknowns of the double-support inverse kinematics among the six stance coordinates.
-_IK_UNKNOWNS = (0, 2, 3, 5)
+#: The knees' stance coordinates (stance, swing): the posture fixes their flexion.
+_KNEES = (BIPED7.stance_index("stance", "knee"), BIPED7.stance_index("swing", "knee"))
+#: Unknowns of the double-support inverse kinematics among the stance coordinates
+#: (the others: (0, 2, 3, 5), the ankles and the hips).
+_IK_UNKNOWNS = tuple(i for i in range(len(BIPED7.stance_coordinates)) if i not in _KNEES)
+#: Row of the torso pitch's derivative with respect to the unknowns.
+_IK_TORSO_ROW = [1.0 if i in BIPED7.root_pitch_indices else 0.0 for i in _IK_UNKNOWNS]
 #: Newton (CasADi ``rootfinder``) tolerances on the residual and on the step, as tight as
 #: scipy's ``least_squares(xtol=ftol=gtol=1e-15)`` that it replaced (issue 21: scipy.optimize
 #: alone took 0.55 s of ``twistwalk optimize``'s start-up).
@@ -159,20 +165,23 @@ def _posture_equations(biped, step_length_m, torso_rad, flex_rad, stance):
     stance_flex, swing_flex = flex_rad
 
     def full(x: np.ndarray) -> np.ndarray:
-        return np.array([x[0], -stance_flex, x[1], x[2], swing_flex, x[3]])
+        q = np.empty(len(BIPED7.stance_coordinates))
+        q[list(_IK_UNKNOWNS)] = x
+        q[_KNEES[0]], q[_KNEES[1]] = -stance_flex, swing_flex  # flexion: -q on the stance leg
+        return q
 
     def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q = full(x)
-        ankle = biped.stance_kinematics(q, None, stance)["swing_ankle"]
+        ankle = biped.stance_kinematics(q, None, stance)[biped.robot.points.swing_foot]
         r = np.array(
             [
                 ankle.position_m[0] - step_length_m,
                 ankle.position_m[1] - depth,
                 q.sum(),
-                q[0] + q[1] + q[2] - torso_rad,
+                root_pitch(q) - torso_rad,
             ]
         )
-        J = np.vstack([ankle.jacobian[:, _IK_UNKNOWNS], np.ones(4), [1.0, 1.0, 0.0, 0.0]])
+        J = np.vstack([ankle.jacobian[:, _IK_UNKNOWNS], np.ones(len(x)), _IK_TORSO_ROW])
         return r, J
 
     return full, evaluate

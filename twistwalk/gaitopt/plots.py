@@ -76,8 +76,9 @@ def _margins_figure(ref, biped, t: np.ndarray, x1, x2, x2d, path: Path) -> Path:
     axes[1].legend(fontsize=8)
     kins = [biped.stance_kinematics(x1[i], None, st) for i in range(len(t))]
     env = o.clearance_m * np.sin(np.pi * t / T) ** 2
-    axes[2].plot(t, [k["swing_heel"].position_m[1] for k in kins], label="swing heel z")
-    axes[2].plot(t, [k["swing_toe"].position_m[1] for k in kins], label="swing toe z")
+    for point in biped.robot.points.swing_contacts:  # swing heel and toe
+        label = f"{point.replace('_', ' ')} z"
+        axes[2].plot(t, [k[point].position_m[1] for k in kins], label=label)
     axes[2].plot(t, env, "k--", lw=0.8, label="clearance envelope")
     axes[2].set_ylabel("height (m)")
     axes[2].set_xlabel("time since impact (s)")

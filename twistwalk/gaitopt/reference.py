@@ -81,7 +81,7 @@ import numpy as np
 from twistwalk.errors import ParameterError, ReferenceFileError
 from twistwalk.gaitopt.options import GaitOptions
 from twistwalk.gaitopt.problem import GaitReport, stance_limits
-from twistwalk.model.conventions import relabel
+from twistwalk.model.conventions import relabel, root_pitch
 from twistwalk.model.impact import impact_map
 
 FORMAT_NAME = "twistwalk-reference"
@@ -482,7 +482,8 @@ class Reference:
         """Add the landing residuals (swing foot flat at L) and speed margins at T."""
         o, q, v = self.options, self.q, self.v
         kin = biped.stance_kinematics(q[-1], v[-1], self.stance)
-        heel, toe, ankle = kin["swing_heel"], kin["swing_toe"], kin["swing_ankle"]
+        pts = biped.robot.points
+        heel, toe, ankle = kin[pts.swing_heel], kin[pts.swing_toe], kin[pts.swing_foot]
         res["landing_position_m"] = float(
             max(
                 abs(heel.position_m[1]),
@@ -539,16 +540,19 @@ class Reference:
         mar["zmp_toe_m"] = float(np.min((biped.toe_x_m - o.zmp_margin_m) - zmp))
         env = o.clearance_m * np.sin(np.pi * t / T) ** 2
         kins = [biped.stance_kinematics(q[i], None, st) for i in range(len(q))]
-        heel_z = np.array([k["swing_heel"].position_m[1] for k in kins])
-        toe_z = np.array([k["swing_toe"].position_m[1] for k in kins])
+        pts, robot = biped.robot.points, biped.robot
+        heel_z = np.array([k[pts.swing_heel].position_m[1] for k in kins])
+        toe_z = np.array([k[pts.swing_toe].position_m[1] for k in kins])
         mar["clearance_m"] = float(min(np.min(heel_z - env), np.min(toe_z - env)))
         mar["torque_limit_Nm"] = float(np.min(torque_lim - np.abs(tau)))
-        torso = q[:, 0] + q[:, 1] + q[:, 2]
+        torso = root_pitch(q)
         mar["torso_rad"] = float(np.min(o.torso_max_rad - np.abs(torso)))
-        mar["stance_knee_rad"] = float(np.min(-q[:, 1] - o.knee_margin_rad))
-        mar["swing_knee_rad"] = float(np.min(q[:, 4] - o.knee_margin_rad))
+        # a knee's flexion: minus its stance coordinate on the stance leg (read foot up)
+        sk, wk = robot.stance_index("stance", "knee"), robot.stance_index("swing", "knee")
+        mar["stance_knee_rad"] = float(np.min(-q[:, sk] - o.knee_margin_rad))
+        mar["swing_knee_rad"] = float(np.min(q[:, wk] - o.knee_margin_rad))
         if o.hip_height_min_m is not None:
-            hip_z = np.array([k["hip"].position_m[1] for k in kins])
+            hip_z = np.array([k[pts.hip].position_m[1] for k in kins])
             mar["hip_height_m"] = float(np.min(hip_z - o.hip_height_min_m))
         return mar
 
@@ -573,8 +577,10 @@ class Reference:
 
             biped = load_biped()
         st, q, v = self.stance, self.q, self.v
-        hip = np.array([biped.stance_kinematics(x, None, st)["hip"].position_m[1] for x in q])
-        torso = q[:, 0] + q[:, 1] + q[:, 2]
+        robot, pts = biped.robot, biped.robot.points
+        hip = np.array([biped.stance_kinematics(x, None, st)[pts.hip].position_m[1] for x in q])
+        torso = root_pitch(q)
+        sk, wk = robot.stance_index("stance", "knee"), robot.stance_index("swing", "knee")
         kin = biped.stance_kinematics(q[-1], v[-1], st)
         imp = impact_map(
             biped, q[-1], v[-1], st, self.options.impact_mode, self.options.friction_coefficient
@@ -582,15 +588,15 @@ class Reference:
         return {
             "hip_height_min_m": float(hip.min()),
             "hip_height_max_m": float(hip.max()),
-            "stance_knee_flex_min_rad": float((-q[:, 1]).min()),
-            "stance_knee_flex_max_rad": float((-q[:, 1]).max()),
-            "swing_knee_flex_min_rad": float(q[:, 4].min()),
-            "swing_knee_flex_max_rad": float(q[:, 4].max()),
+            "stance_knee_flex_min_rad": float((-q[:, sk]).min()),
+            "stance_knee_flex_max_rad": float((-q[:, sk]).max()),
+            "swing_knee_flex_min_rad": float(q[:, wk].min()),
+            "swing_knee_flex_max_rad": float(q[:, wk].max()),
             "torso_min_rad": float(torso.min()),
             "torso_max_rad": float(torso.max()),
             "max_abs_torque_Nm": float(np.max(np.abs(self.tau))),
             "min_normal_force_N": float(np.min(self.force_z_N)),
-            "landing_speed_m_s": float(-kin["swing_ankle"].velocity_m_s[1]),
+            "landing_speed_m_s": float(-kin[pts.swing_foot].velocity_m_s[1]),
             "landing_impulse_Ns": float(imp.landing_impulse_Ns[1]),
             "toe_impulse_Ns": float(imp.toe_impulse_Ns[1]),
             "velocity_jump_rad_s": float(np.max(np.abs(imp.v_new - relabel(v[-1])))),

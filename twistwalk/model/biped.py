@@ -30,6 +30,7 @@ from twistwalk.model.conventions import (
     as_vector,
     check_side,
     other_side,
+    root_pitch,
     stance_to_urdf_matrix,
 )
 from twistwalk.model.urdf import UrdfInfo, read_urdf
@@ -371,10 +372,10 @@ class Biped:
         v9 = np.empty(NQ_FLOATING)
         q9[0] = kin.position_m[0] + float(stance_ankle_x_m)
         q9[1] = kin.position_m[1]
-        q9[2] = _root_pitch(q)
+        q9[2] = root_pitch(q)
         q9[nb:] = P @ q
         v9[:2] = kin.velocity_m_s
-        v9[2] = _root_pitch(v)
+        v9[2] = root_pitch(v)
         v9[nb:] = P @ v
         return q9, v9
 
@@ -487,18 +488,6 @@ def _role(role: str, name: str) -> str:
     return ROBOT.role_name(role, name)
 
 
-def _root_pitch(q: np.ndarray) -> float:
-    """Return the root link's pitch (or rate) of stance coordinates: the declared sum."""
-    first, *rest = _ROOT_PITCH
-    total = q[first]
-    for i in rest:
-        total = total + q[i]
-    return total
-
-
-_ROOT_PITCH = ROBOT.root_pitch_indices
-
-
 def load_biped(urdf_path: str | Path | None = None) -> Biped:
     """Load the biped from ``urdf_path`` (default: the bundled ``biped7.urdf``).
 
@@ -510,4 +499,12 @@ def load_biped(urdf_path: str | Path | None = None) -> Biped:
     return Biped(read_urdf(urdf_path))
 
 
-__all__ = ["Biped", "PointKinematics", "STANCE_POINTS", "StanceReaction", "load_biped"]
+__all__ = [
+    "NQ_FLOATING",
+    "NQ_STANCE",
+    "Biped",
+    "PointKinematics",
+    "STANCE_POINTS",
+    "StanceReaction",
+    "load_biped",
+]

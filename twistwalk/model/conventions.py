@@ -39,6 +39,9 @@ CONTACT_FRAMES: tuple[str, ...] = BIPED7.contact_frames
 #: The relabelling at impact as a signed permutation of the stance coordinates.
 _RELABEL_INDEX, _RELABEL_SIGN = (np.array(x) for x in BIPED7.relabel_permutation)
 
+#: Stance coordinates whose sum is the torso's pitch over a flat stance foot.
+_ROOT_PITCH: tuple[int, ...] = BIPED7.root_pitch_indices
+
 #: Gravity used everywhere (m/s^2), spec section 1 (Pinocchio's default).
 GRAVITY_M_S2 = 9.81
 
@@ -81,6 +84,25 @@ def relabel(q_stance: np.ndarray) -> np.ndarray:
     """
     q = as_vector(q_stance, "q_stance", len(STANCE_JOINTS))
     return _RELABEL_SIGN * q[_RELABEL_INDEX]
+
+
+def root_pitch(q):  # numpy arrays or CasADi expressions
+    """Return the root link's pitch (or rate) of stance coordinates, the stance foot flat.
+
+    The sum of the description's :attr:`~twistwalk.robots.RobotDeclaration.root_pitch_sum`
+    coordinates, added left to right; ``q`` is a vector, a CasADi vector, or an array
+    of vectors along its last axis (e.g. ``(n, 6)``, one pitch per row).
+    """
+    first, *rest = _ROOT_PITCH
+    if isinstance(q, np.ndarray) and q.ndim > 1:
+        total = q[..., first]
+        for i in rest:
+            total = total + q[..., i]
+        return total
+    total = q[first]
+    for i in rest:
+        total = total + q[i]
+    return total
 
 
 def as_vector(x: object, name: str, size: int) -> np.ndarray:

@@ -16,6 +16,7 @@ from twistwalk.robots.description import (
     Leg,
     RobotDeclaration,
     RobotDescription,
+    StancePoints,
     describe,
 )
 from twistwalk.robots.registry import (
@@ -35,6 +36,7 @@ __all__ = [
     "Leg",
     "RobotDeclaration",
     "RobotDescription",
+    "StancePoints",
     "UnknownRobotError",
     "describe",
     "get_robot",

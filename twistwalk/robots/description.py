@@ -31,6 +31,7 @@ __all__ = [
     "Leg",
     "RobotDeclaration",
     "RobotDescription",
+    "StancePoints",
     "describe",
 ]
 
@@ -94,6 +95,68 @@ class Leg:
         if len(self.contact_frames) != 2:
             raise ParameterError(f"leg {self.side!r} has a point foot: no heel or toe corner")
         return self.contact_frames[i]
+
+
+@dataclass(frozen=True)
+class StancePoints:
+    """The single-support model's named points, by role (names from the description).
+
+    Attributes
+    ----------
+    stance_contacts, swing_contacts : tuple of str
+        Each foot's contact frames in its role (``stance_heel``, ``stance_toe``).
+    swing_foot : str
+        The swing foot link's origin, named as its joint (``swing_ankle``).
+    hip : str
+        The root link's origin (:data:`HIP_POINT`).
+    """
+
+    stance_contacts: tuple[str, ...]
+    swing_contacts: tuple[str, ...]
+    swing_foot: str
+    hip: str
+
+    def __post_init__(self) -> None:
+        if len(self.stance_contacts) != len(self.swing_contacts) or not self.stance_contacts:
+            raise ParameterError(f"stance points: both feet need the same contact frames, {self}")
+        if len(set(self.names)) != len(self.names):
+            raise ParameterError(f"stance points {self.names} repeat a name")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every point, in the order of the stance models' point arrays."""
+        return (*self.stance_contacts, *self.swing_contacts, self.swing_foot, self.hip)
+
+    def index(self, name: str) -> int:
+        """Return the column of point ``name`` in the stance models' point arrays."""
+        if name not in self.names:
+            raise ParameterError(f"{name!r} is not a stance point; they are {self.names}")
+        return self.names.index(name)
+
+    @property
+    def swing_heel(self) -> str:
+        """A flat swing foot's heel corner."""
+        return self._corner(self.swing_contacts, 0)
+
+    @property
+    def swing_toe(self) -> str:
+        """A flat swing foot's toe corner."""
+        return self._corner(self.swing_contacts, 1)
+
+    @property
+    def stance_heel(self) -> str:
+        """A flat stance foot's heel corner."""
+        return self._corner(self.stance_contacts, 0)
+
+    @property
+    def stance_toe(self) -> str:
+        """A flat stance foot's toe corner."""
+        return self._corner(self.stance_contacts, 1)
+
+    def _corner(self, contacts: tuple[str, ...], i: int) -> str:
+        if len(contacts) != 2:
+            raise ParameterError(f"the feet are point feet {contacts}: no heel or toe corner")
+        return contacts[i]
 
 
 @dataclass(frozen=True)
@@ -230,19 +293,24 @@ class RobotDeclaration:
         return tuple(self.stance_coordinates.index(c) for c in self.root_pitch_sum)
 
     @property
+    def points(self) -> StancePoints:
+        """The single-support model's named points by role (:class:`StancePoints`)."""
+        leg = self.legs[0]
+        return StancePoints(
+            stance_contacts=tuple(self.role_name("stance", f) for f in leg.contact_frames),
+            swing_contacts=tuple(self.role_name("swing", f) for f in leg.contact_frames),
+            swing_foot=self.role_name("swing", leg.joints[-1]),
+            hip=HIP_POINT,
+        )
+
+    @property
     def stance_points(self) -> tuple[str, ...]:
         """Named points of the single-support model, in :meth:`stance_point_frames` order.
 
         The stance foot's contact frames, the swing foot's, the swing foot link's origin
         (named as its joint: ``swing_ankle``) and the hip (:data:`HIP_POINT`).
         """
-        leg = self.legs[0]
-        return (
-            *(self.role_name("stance", f) for f in leg.contact_frames),
-            *(self.role_name("swing", f) for f in leg.contact_frames),
-            self.role_name("swing", leg.joints[-1]),
-            HIP_POINT,
-        )
+        return self.points.names
 
     def stance_point_frames(self, stance: str) -> tuple[str, ...]:
         """Return the floating model's frames of :attr:`stance_points`, ``stance`` leg standing."""
