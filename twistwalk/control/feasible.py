@@ -124,6 +124,7 @@ from twistwalk.errors import ParameterError, ShapeError
 from twistwalk.model.biped import StanceReaction
 from twistwalk.model.conventions import STANCE_JOINTS, check_side, stance_to_urdf_matrix
 from twistwalk.model.impact import DESIGN_FRICTION
+from twistwalk.robots.description import HIP_POINT
 
 if TYPE_CHECKING:
     from twistwalk.model.biped import Biped
@@ -350,7 +351,7 @@ def contact_affine_map(
     m, d = biped.stance_models[stance], biped.stance_datas[stance]
     J_com = pin.jacobianCenterOfMass(m, d, q)
     R = np.vstack([pin.computeTotalMass(m) * J_com[[0, 2]], D[0]])
-    hip_id = m.getFrameId("hip")
+    hip_id = m.getFrameId(HIP_POINT)
     J_hip = pin.computeFrameJacobian(m, d, q, hip_id, pin.LOCAL_WORLD_ALIGNED)[[0, 2], :]
     pin.updateFramePlacement(m, d, hip_id)
     x_h, z_h = d.oMf[hip_id].translation[[0, 2]]

@@ -512,9 +512,8 @@ class WalkingController:
             return True
         frames = getattr(contact, "frames", tuple(self._idx))
         vel = contact.velocity_m_s
-        speed = max(
-            float(np.hypot(*vel[frames.index(f"{self.stance}_{c}")])) for c in ("heel", "toe")
-        )
+        corners = self.biped.robot.leg(self.stance).contact_frames
+        speed = max(float(np.hypot(*vel[frames.index(c)])) for c in corners)
         return speed <= self.rest_speed_m_s
 
     def _landing_resolution(self, t_s: float, contact: Any) -> None:
@@ -526,9 +525,8 @@ class WalkingController:
             return
         frames = getattr(contact, "frames", tuple(self._idx))
         vel = contact.velocity_m_s
-        speed = max(
-            float(np.hypot(*vel[frames.index(f"{self.stance}_{c}")])) for c in ("heel", "toe")
-        )
+        corners = self.biped.robot.leg(self.stance).contact_frames
+        speed = max(float(np.hypot(*vel[frames.index(c)])) for c in corners)
         self._landing = speed > self.rest_speed_m_s
 
     # ------------------------------------------------------------------ control

@@ -163,7 +163,7 @@ def _bodies(model: pin.Model) -> tuple[PlanarBody, ...]:
         body_of_joint[j] = len(bodies)
         bodies.append(
             PlanarBody(
-                name=model.names[j] if j > 1 else "torso",
+                name=model.names[j] if j > 1 else RABBIT.root_link,
                 joint=2 if j == 1 else j + 1,
                 parent=parent,
                 offset_m=(float(plc.translation[0]), float(plc.translation[2])),

@@ -50,6 +50,8 @@ import numpy as np
 from twistwalk.errors import ParameterError, ReferenceFileError, ShapeError
 from twistwalk.hzd.model import RELABEL, RabbitModel
 from twistwalk.hzd.simulate import HipPush, WalkResult
+from twistwalk.robots.declarations import RABBIT
+from twistwalk.robots.description import HIP_POINT
 
 __all__ = [
     "Q_E_NAMES",
@@ -61,12 +63,13 @@ __all__ = [
     "write_run_file",
 ]
 
-#: Names of the columns of ``q_e`` (Pinocchio's order of RABBIT's floating model).
+#: Names of the columns of ``q_e`` (Pinocchio's order of RABBIT's floating model), from
+#: its description: ``x_hip_m``, ``z_hip_m``, ``pitch_torso_rad``, then ``<joint>_rad``.
 Q_E_NAMES = (
-    "x_hip_m", "z_hip_m", "pitch_torso_rad",
-    "left_hip_rad", "left_knee_rad", "right_hip_rad", "right_knee_rad",
+    f"x_{HIP_POINT}_m", f"z_{HIP_POINT}_m", f"pitch_{RABBIT.root_link}_rad",
+    *(f"{joint}_rad" for joint in RABBIT.joints),
 )  # fmt: skip
-SIDES = ("left", "right")
+SIDES = tuple(leg.side for leg in RABBIT.legs)
 _HINT = "write one with 'twistwalk simulate --robot rabbit --out DIR'"
 
 

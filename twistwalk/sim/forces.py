@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twistwalk.errors import ParameterError
+from twistwalk.robots.declarations import BIPED7
 
 __all__ = ["ExternalForce"]
 
@@ -29,8 +30,8 @@ class ExternalForce:
     Attributes
     ----------
     frame : str
-        Frame of the floating model at whose origin the force acts (default
-        ``"torso"``: the hip).
+        Frame of the floating model at whose origin the force acts (default: the
+        seven-link biped's root link, ``torso``, whose origin is the hip).
     force_world_N : tuple of float
         (F_x, F_z) in the world frame (default the paper's push, (50, 2.5) N).
     start_s : float
@@ -39,7 +40,7 @@ class ExternalForce:
         Length of the window (default 0.07 s), ``>= 0``.
     """
 
-    frame: str = "torso"
+    frame: str = BIPED7.root_link
     force_world_N: tuple[float, float] = (50.0, 2.5)
     start_s: float = 1.08
     duration_s: float = 0.07

@@ -55,7 +55,6 @@ import pinocchio as pin
 
 from twistwalk.errors import EngineUnavailableError, ParameterError, SimulationError
 from twistwalk.model.biped import Biped
-from twistwalk.model.conventions import CONTACT_FRAMES, SIDES
 from twistwalk.sim._kernels import mujoco_loop as _loop
 from twistwalk.sim._kernels.kinematics import trajectory_corners
 from twistwalk.sim._kernels.layout import NJ, NV
@@ -339,7 +338,7 @@ class MujocoSimulator:
         self.options.check_time_step(dt_s)
         self.mujoco = import_mujoco()
         self.biped, self.dt_s, self.fall_detector = biped, float(dt_s), fall_detector
-        self.contact_frames = CONTACT_FRAMES
+        self.contact_frames = biped.robot.contact_frames
         self.mjcf = mjcf_from_biped(biped, self.dt_s, self.options)
         self.model = self.mujoco.MjModel.from_xml_string(
             _with_contact_sensors(self.mjcf, self.contact_frames)
@@ -359,14 +358,14 @@ class MujocoSimulator:
         #: site_xpos are one view; else None (copied at every state)
         self._site_rows = slice(s0, s0 + m) if self._sites == list(range(s0, s0 + m)) else None
         index = {n: i for i, n in enumerate(self.contact_frames)}
-        self._foot_corners = tuple((index[f"{s}_heel"], index[f"{s}_toe"]) for s in SIDES)
+        self._foot_corners = tuple((index[leg.heel], index[leg.toe]) for leg in biped.robot.legs)
         self._geom_corner = {name2id(model, obj.mjOBJ_GEOM, n): i
                              for i, n in enumerate(self.contact_frames)}  # fmt: skip
         self._sensor_adr = tuple(
             int(model.sensor_adr[name2id(model, obj.mjOBJ_SENSOR, _sensor_name(n))])
             for n in self.contact_frames
         )
-        self._torso = name2id(model, obj.mjOBJ_BODY, "torso")
+        self._torso = name2id(model, obj.mjOBJ_BODY, biped.robot.root_link)
 
     def metadata(self) -> dict[str, Any]:
         """JSON-ready settings of the engine (``SimResult.metadata``)."""
@@ -450,10 +449,11 @@ class _MujocoRun:
         for f in forces:
             if not isinstance(f, ExternalForce):
                 raise ParameterError(f"external_forces must hold ExternalForce, got {f!r}")
-            if f.frame != "torso":
+            root = self.sim.biped.robot.root_link
+            if f.frame != root:
                 raise SimulationError(
                     f"at step 0 (t = {self.t0_s} s): the MuJoCo engine applies external forces "
-                    f"at the torso frame only, got {f.frame!r}", 0, self.t0_s,
+                    f"at the {root} frame only, got {f.frame!r}", 0, self.t0_s,
                 )  # fmt: skip
         self.forces = tuple(forces)
         self.weights = np.array([f.weights(self.t0_s, self.h, self.n) for f in self.forces])
