@@ -114,3 +114,21 @@ def test_stance_points_by_role():
         _ = RABBIT.points.swing_heel
     with pytest.raises(ParameterError, match="repeat a name"):
         dataclasses.replace(pts, swing_foot="hip")
+
+
+def test_floating_leg_swap_exchanges_the_legs_joints():
+    assert RABBIT.floating_leg_swap == (0, 1, 2, 5, 6, 3, 4)
+    assert BIPED7.floating_leg_swap == (0, 1, 2, 6, 7, 8, 3, 4, 5)
+    names = ("x", "z", "pitch", *BIPED7.joints)
+    swapped = [names[i] for i in BIPED7.floating_leg_swap]
+    assert swapped[3:] == ["right_hip", "right_knee", "right_ankle", "left_hip", "left_knee",
+                           "left_ankle"]  # fmt: skip
+    lame = dataclasses.replace(
+        RABBIT,
+        joints=("left_hip", "left_knee", "right_hip", "right_ankle"),
+        actuated=(),
+        legs=(RABBIT.legs[0], dataclasses.replace(RABBIT.legs[1], joints=("right_hip",
+                                                                          "right_ankle"))),
+    )  # fmt: skip
+    with pytest.raises(ParameterError, match="'left_knee' has no twin in the right leg"):
+        _ = lame.floating_leg_swap

@@ -70,6 +70,8 @@ Q_E_NAMES = (
     *(f"{joint}_rad" for joint in RABBIT.joints),
 )  # fmt: skip
 SIDES = tuple(leg.side for leg in RABBIT.legs)
+#: The columns of ``q_e`` with the legs exchanged: (0, 1, 2, 5, 6, 3, 4).
+_LEG_SWAP = list(RABBIT.floating_leg_swap)
 _HINT = "write one with 'twistwalk simulate --robot rabbit --out DIR'"
 
 
@@ -77,14 +79,15 @@ _HINT = "write one with 'twistwalk simulate --robot rabbit --out DIR'"
 def _floating(model: RabbitModel, x: np.ndarray, side: str, foot_x_m: float):
     """World ``(q_e, v_e)`` of stance states ``x`` (k, 10) with ``side`` in stance at foot_x."""
     qs, vs = [], []
+    n = len(RABBIT.stance_coordinates)
     for row in x:
-        q_e, v_e, _ = model.stance_to_floating(row[:5], row[5:])
+        q_e, v_e, _ = model.stance_to_floating(row[:n], row[n:])
         if side == "right":  # the stance model's leg is the right one: swap the joint pairs
-            q_e[3:], v_e[3:] = q_e[[5, 6, 3, 4]], v_e[[5, 6, 3, 4]]
+            q_e, v_e = q_e[_LEG_SWAP], v_e[_LEG_SWAP]
         q_e[0] += foot_x_m
         qs.append(q_e)
         vs.append(v_e)
-    return np.array(qs).reshape(-1, 7), np.array(vs).reshape(-1, 7)
+    return np.array(qs).reshape(-1, len(Q_E_NAMES)), np.array(vs).reshape(-1, len(Q_E_NAMES))
 
 
 def run_arrays(
@@ -125,11 +128,11 @@ def run_arrays(
     k, last = len(walk.steps) - 1, walk.steps[-1]
     if last.impact is not None and last.end_s > t[-1]:  # the last impact's configuration
         side = SIDES[k % 2]
-        x_minus = np.concatenate([RELABEL @ last.impact.q_plus, np.zeros(5)])
+        x_minus = np.concatenate([RELABEL @ last.impact.q_plus, np.zeros(len(RELABEL))])
         q, _ = _floating(model, x_minus[None], side, last.stance_x_m)
         v = last.impact.v_floating_minus.copy()
         if side == "right":
-            v[3:] = v[[5, 6, 3, 4]]
+            v = v[_LEG_SWAP]
         add(last.end_s, q, v[None], side, k)
         t = np.concatenate(parts["t"])
     force = np.array([push.force(tk) if push_applied else np.zeros(2) for tk in t])

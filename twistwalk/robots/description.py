@@ -293,6 +293,28 @@ class RobotDeclaration:
         return tuple(self.stance_coordinates.index(c) for c in self.root_pitch_sum)
 
     @property
+    def floating_leg_swap(self) -> tuple[int, ...]:
+        """Permutation of the floating model's coordinates that exchanges the legs.
+
+        ``q[swap]`` is the configuration with each leg's joint angles given to the
+        other leg's joint of the same role (the base coordinates kept): e.g. RABBIT's
+        ``(0, 1, 2, 5, 6, 3, 4)``.
+        """
+        nb = len(BASE_COORDINATES)
+        left, right = self.legs
+        twin = {}
+        for leg, other in ((left, right), (right, left)):
+            for joint in leg.joints:
+                role = self.role_name("stance", joint)
+                match = [j for j in other.joints if self.role_name("stance", j) == role]
+                if len(match) != 1:
+                    raise ParameterError(
+                        f"robot {self.name!r}: joint {joint!r} has no twin in the {other.side} leg"
+                    )
+                twin[joint] = match[0]
+        return (*range(nb), *(nb + self.joints.index(twin[j]) for j in self.joints))
+
+    @property
     def points(self) -> StancePoints:
         """The single-support model's named points by role (:class:`StancePoints`)."""
         leg = self.legs[0]
