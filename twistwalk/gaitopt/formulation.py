@@ -74,7 +74,7 @@ def stance_limits(biped, options: GaitOptions) -> tuple[np.ndarray, np.ndarray]:
         if value is None:
             urdf = np.asarray(default, dtype=float)
         elif isinstance(value, int | float):
-            urdf = np.full(6, float(value))
+            urdf = np.full(len(P), float(value))
         else:
             urdf = np.asarray(value, dtype=float)
         out.append(P.T @ urdf)
