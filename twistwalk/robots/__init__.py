@@ -11,9 +11,12 @@ from __future__ import annotations
 from twistwalk.robots.description import (
     BASE_COORDINATES,
     FOOT_KINDS,
+    HIP_POINT,
+    LEG_ROLES,
     Leg,
     RobotDeclaration,
     RobotDescription,
+    StancePoints,
     describe,
 )
 from twistwalk.robots.registry import (
@@ -28,9 +31,12 @@ __all__ = [
     "BASE_COORDINATES",
     "DEFAULT_ROBOT",
     "FOOT_KINDS",
+    "HIP_POINT",
+    "LEG_ROLES",
     "Leg",
     "RobotDeclaration",
     "RobotDescription",
+    "StancePoints",
     "UnknownRobotError",
     "describe",
     "get_robot",

@@ -26,9 +26,12 @@ from twistwalk.errors import ModelError, ParameterError
 __all__ = [
     "BASE_COORDINATES",
     "FOOT_KINDS",
+    "HIP_POINT",
+    "LEG_ROLES",
     "Leg",
     "RobotDeclaration",
     "RobotDescription",
+    "StancePoints",
     "describe",
 ]
 
@@ -37,6 +40,11 @@ BASE_COORDINATES: tuple[str, str, str] = ("x", "z", "pitch")
 #: Kinds of feet: a flat sole with a heel and a toe corner, or one contact point.
 FOOT_KINDS = ("flat", "point")
 FootKind = Literal["flat", "point"]
+#: The roles a leg takes in single support; a single-support model names a leg's joint,
+#: link or contact frame by its role instead of its side (``left_toe`` -> ``swing_toe``).
+LEG_ROLES = ("stance", "swing")
+#: The single-support model's name of the root link's origin (the paper's "hip").
+HIP_POINT = "hip"
 
 
 @dataclass(frozen=True)
@@ -90,6 +98,68 @@ class Leg:
 
 
 @dataclass(frozen=True)
+class StancePoints:
+    """The single-support model's named points, by role (names from the description).
+
+    Attributes
+    ----------
+    stance_contacts, swing_contacts : tuple of str
+        Each foot's contact frames in its role (``stance_heel``, ``stance_toe``).
+    swing_foot : str
+        The swing foot link's origin, named as its joint (``swing_ankle``).
+    hip : str
+        The root link's origin (:data:`HIP_POINT`).
+    """
+
+    stance_contacts: tuple[str, ...]
+    swing_contacts: tuple[str, ...]
+    swing_foot: str
+    hip: str
+
+    def __post_init__(self) -> None:
+        if len(self.stance_contacts) != len(self.swing_contacts) or not self.stance_contacts:
+            raise ParameterError(f"stance points: both feet need the same contact frames, {self}")
+        if len(set(self.names)) != len(self.names):
+            raise ParameterError(f"stance points {self.names} repeat a name")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every point, in the order of the stance models' point arrays."""
+        return (*self.stance_contacts, *self.swing_contacts, self.swing_foot, self.hip)
+
+    def index(self, name: str) -> int:
+        """Return the column of point ``name`` in the stance models' point arrays."""
+        if name not in self.names:
+            raise ParameterError(f"{name!r} is not a stance point; they are {self.names}")
+        return self.names.index(name)
+
+    @property
+    def swing_heel(self) -> str:
+        """A flat swing foot's heel corner."""
+        return self._corner(self.swing_contacts, 0)
+
+    @property
+    def swing_toe(self) -> str:
+        """A flat swing foot's toe corner."""
+        return self._corner(self.swing_contacts, 1)
+
+    @property
+    def stance_heel(self) -> str:
+        """A flat stance foot's heel corner."""
+        return self._corner(self.stance_contacts, 0)
+
+    @property
+    def stance_toe(self) -> str:
+        """A flat stance foot's toe corner."""
+        return self._corner(self.stance_contacts, 1)
+
+    def _corner(self, contacts: tuple[str, ...], i: int) -> str:
+        if len(contacts) != 2:
+            raise ParameterError(f"the feet are point feet {contacts}: no heel or toe corner")
+        return contacts[i]
+
+
+@dataclass(frozen=True)
 class RobotDeclaration:
     """What a robot's URDF does not say: the order and roles of its coordinates.
 
@@ -117,7 +187,11 @@ class RobotDeclaration:
         The stance coordinates no motor drives (empty for a fully actuated robot).
     relabel : tuple of tuple of float
         The matrix ``R`` with ``q_stance+ = R q_stance-`` when the legs swap roles at
-        an impact (it maps velocities alike); ``R R = I``.
+        an impact (it maps velocities alike); ``R R = I``, one ``+-1`` in each row.
+    root_pitch_sum : tuple of str
+        The stance coordinates whose sum is the root link's pitch when the stance foot
+        is flat (the stance leg's relative angles for a flat foot, the torso pitch
+        coordinate itself for RABBIT).
     summary : str
         One line on the robot.
     """
@@ -132,6 +206,7 @@ class RobotDeclaration:
     stance_coordinates: tuple[str, ...]
     unactuated_stance: tuple[str, ...]
     relabel: tuple[tuple[float, ...], ...]
+    root_pitch_sum: tuple[str, ...] = ()
     summary: str = ""
 
     def __post_init__(self) -> None:
@@ -162,6 +237,11 @@ class RobotDeclaration:
         stray = sorted(set(self.unactuated_stance) - set(self.stance_coordinates))
         if stray:
             raise ParameterError(f"{where}: unactuated {stray} are not stance coordinates")
+        if not self.root_pitch_sum:
+            raise ParameterError(f"{where}: declare root_pitch_sum (the root link's pitch)")
+        stray = sorted(set(self.root_pitch_sum) - set(self.stance_coordinates))
+        if stray:
+            raise ParameterError(f"{where}: root_pitch_sum {stray} are not stance coordinates")
         self._check_relabel(where)
 
     def _check_relabel(self, where: str) -> None:
@@ -171,6 +251,94 @@ class RobotDeclaration:
             raise ParameterError(f"{where}: relabel has shape {R.shape}, expected ({n}, {n})")
         if not np.allclose(R @ R, np.eye(n), atol=1e-12):
             raise ParameterError(f"{where}: relabelling twice must be the identity (R R = I)")
+        if not all(np.count_nonzero(row) == 1 and abs(row).max() == 1.0 for row in R):
+            raise ParameterError(f"{where}: relabel must have one +1 or -1 in each row")
+
+    @property
+    def relabel_permutation(self) -> tuple[tuple[int, ...], tuple[float, ...]]:
+        """``(index, sign)`` of the relabelling: ``q+[i] = sign[i] * q-[index[i]]``."""
+        index = tuple(int(np.flatnonzero(row)[0]) for row in self.relabel)
+        return index, tuple(float(row[i]) for row, i in zip(self.relabel, index, strict=True))
+
+    def role_name(self, role: str, name: str) -> str:
+        """Return the single-support model's name of a leg's joint, link or frame (``swing_toe``).
+
+        ``role`` is one of :data:`LEG_ROLES`; ``name`` one of a leg's joints, links or
+        contact frames, whose side prefix the role replaces.
+        """
+        if role not in LEG_ROLES:
+            raise ParameterError(f"role={role!r} is not one of {LEG_ROLES}")
+        for leg in self.legs:
+            if name in (*leg.joints, *leg.links, *leg.contact_frames):
+                return f"{role}_{name.removeprefix(f'{leg.side}_')}"
+        raise ParameterError(f"robot {self.name!r} has no leg joint, link or frame {name!r}")
+
+    def stance_index(self, role: str, joint_role: str) -> int:
+        """Index among ``stance_coordinates`` of the ``role`` leg's ``joint_role`` joint.
+
+        E.g. ``stance_index("swing", "knee")``; :class:`ParameterError` names the
+        coordinates when the robot has no such joint.
+        """
+        name = self.role_name(role, self.legs[0].joint(joint_role))
+        if name not in self.stance_coordinates:
+            raise ParameterError(
+                f"robot {self.name!r}: {name!r} is not among its stance coordinates "
+                f"{self.stance_coordinates}"
+            )
+        return self.stance_coordinates.index(name)
+
+    @property
+    def root_pitch_indices(self) -> tuple[int, ...]:
+        """Indices of :attr:`root_pitch_sum` among the stance coordinates."""
+        return tuple(self.stance_coordinates.index(c) for c in self.root_pitch_sum)
+
+    @property
+    def floating_leg_swap(self) -> tuple[int, ...]:
+        """Permutation of the floating model's coordinates that exchanges the legs.
+
+        ``q[swap]`` is the configuration with each leg's joint angles given to the
+        other leg's joint of the same role (the base coordinates kept): e.g. RABBIT's
+        ``(0, 1, 2, 5, 6, 3, 4)``.
+        """
+        nb = len(BASE_COORDINATES)
+        left, right = self.legs
+        twin = {}
+        for leg, other in ((left, right), (right, left)):
+            for joint in leg.joints:
+                role = self.role_name("stance", joint)
+                match = [j for j in other.joints if self.role_name("stance", j) == role]
+                if len(match) != 1:
+                    raise ParameterError(
+                        f"robot {self.name!r}: joint {joint!r} has no twin in the {other.side} leg"
+                    )
+                twin[joint] = match[0]
+        return (*range(nb), *(nb + self.joints.index(twin[j]) for j in self.joints))
+
+    @property
+    def points(self) -> StancePoints:
+        """The single-support model's named points by role (:class:`StancePoints`)."""
+        leg = self.legs[0]
+        return StancePoints(
+            stance_contacts=tuple(self.role_name("stance", f) for f in leg.contact_frames),
+            swing_contacts=tuple(self.role_name("swing", f) for f in leg.contact_frames),
+            swing_foot=self.role_name("swing", leg.joints[-1]),
+            hip=HIP_POINT,
+        )
+
+    @property
+    def stance_points(self) -> tuple[str, ...]:
+        """Named points of the single-support model, in :meth:`stance_point_frames` order.
+
+        The stance foot's contact frames, the swing foot's, the swing foot link's origin
+        (named as its joint: ``swing_ankle``) and the hip (:data:`HIP_POINT`).
+        """
+        return self.points.names
+
+    def stance_point_frames(self, stance: str) -> tuple[str, ...]:
+        """Return the floating model's frames of :attr:`stance_points`, ``stance`` leg standing."""
+        lead = self.leg(stance)
+        trail = next(leg for leg in self.legs if leg.side != lead.side)
+        return (*lead.contact_frames, *trail.contact_frames, trail.foot_link, self.root_link)
 
     @property
     def contact_frames(self) -> tuple[str, ...]:
