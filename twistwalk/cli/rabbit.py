@@ -95,8 +95,11 @@ def simulate_rabbit(args: argparse.Namespace) -> int:
     ``--engine twistwalk`` (the default) runs RABBIT's own reference engine, the rigid
     hybrid model (:mod:`twistwalk.hzd.simulate`); ``--engine mujoco`` runs MuJoCo. The
     flags not given keep RABBIT's scenario defaults (:class:`~twistwalk.hzd.scenario.
-    RabbitScenario`: T^d = 0.4 s, 0.01 rad initial error), not biped7's. Exit 3 when the
-    robot fell, 0 otherwise (the verdict is printed and in ``summary.json``).
+    RabbitScenario`: T^d = 0.4 s, 0.01 rad initial error), not biped7's. The closed-loop
+    Poincaré map is the walking engine's (MuJoCo's on a mid-stance section, at MuJoCo's
+    own orbit). Exit 3 when the robot fell, 0 otherwise, in both engines: a walk that does
+    not settle or a map with an eigenvalue outside the unit circle is a verdict, printed
+    ("verdict: NOT ok (...)") and in ``summary.json`` (``verdict.ok``), not an exit code.
     """
     from dataclasses import replace
 
@@ -124,8 +127,23 @@ def simulate_rabbit(args: argparse.Namespace) -> int:
     else:
         print(run.report())
         print(_certificate_line(run))
+        print(_verdict_line(run))
         print(f"wrote {out}")
     return int(ExitCode.FELL_OR_NOT_CERTIFIED if run.walk.fell else ExitCode.OK)
+
+
+def _verdict_line(run: object) -> str:
+    """One line: the verdict and what failed."""
+    v = run.summary["verdict"]  # type: ignore[attr-defined]
+    parts = {
+        "walked": "walked every step",
+        "settled_every_step": "settled within T^d after every impact",
+        "poincare_all_inside_unit_circle": "Poincaré eigenvalues all inside the unit circle",
+    }
+    failed = [text for key, text in parts.items() if not v[key]]
+    if not failed:
+        return "verdict: ok (" + "; ".join(parts.values()) + ")"
+    return "verdict: NOT ok (not: " + "; ".join(failed) + ")"
 
 
 def _certificate_line(run: object) -> str:

@@ -46,6 +46,9 @@ LANDING_REST_M_S = 0.01
 LANDING_THETA_DOT_MIN = 0.1
 #: Default blend of the landing correction back to the design (fraction of the phase).
 LANDING_BLEND_PHASE = 0.3
+#: A located touchdown stops the swing sphere this far above the ground (m): MuJoCo's
+#: contact then starts with the next step but one, at a fixed place in the step grid.
+TOUCHDOWN_GAP_M = 1e-9
 
 
 def _import_mujoco():
@@ -77,6 +80,27 @@ class _Robot:
         }
         self.torso = mujoco.mj_name2id(self.m, obj.mjOBJ_BODY, "torso")
         self.stance = "left"
+        self.scratch = mujoco.MjData(self.m)  # fresh kinematics, leaving d's untouched
+
+    @property
+    def swing(self) -> str:
+        """The leg in swing."""
+        return "right" if self.stance == "left" else "left"
+
+    def sphere_height(self, side: str) -> float:
+        """Height of the bottom of the foot's sphere at the current ``qpos`` (m)."""
+        k = self.scratch
+        k.qpos[:] = self.d.qpos
+        self.mj.mj_kinematics(self.m, k)
+        g = self.geom[side]
+        return float(k.geom_xpos[g][2] - self.m.geom_size[g][0])
+
+    def foot_gap_x(self) -> float:
+        """Swing foot point's x ahead of the stance foot point at the current ``qpos`` (m)."""
+        k = self.scratch
+        k.qpos[:] = self.d.qpos
+        self.mj.mj_kinematics(self.m, k)
+        return float(k.site_xpos[self.site[self.swing]][0] - k.site_xpos[self.site[self.stance]][0])
 
     def stance_state(self) -> np.ndarray:
         q, v = np.array(self.d.qpos[2:]), np.array(self.d.qvel[2:])
@@ -161,6 +185,164 @@ class _Landing:
             self.active = False
 
 
+class MujocoLoop:
+    """The closed loop in MuJoCo, one control period at a time.
+
+    :func:`run_mujoco` walks with it; :mod:`twistwalk.hzd.poincare` uses it for the
+    section map (:meth:`state` / :meth:`restore`, :meth:`period` with a section).
+    """
+
+    def __init__(
+        self,
+        engine: HybridEngine,
+        options: RabbitMujocoOptions | None = None,
+        landing_blend_phase: float | None = LANDING_BLEND_PHASE,
+        locate_touchdown: bool = True,
+    ) -> None:
+        self.mujoco = mujoco = _import_mujoco()
+        self.locate = bool(locate_touchdown)
+        if options is None:
+            options = RabbitMujocoOptions(friction_coefficient=engine.settings.friction_mu)
+        self.engine, self.r = engine, _Robot(mujoco, engine, options)
+        self.ctl = engine.controller
+        self.landing = _Landing(self.ctl, landing_blend_phase)
+        self.t, self.t0, self.no_contact = 0.0, 0.0, 0.0
+        self.spec = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    def place(self, x0) -> None:
+        """Put the robot at the stance state ``x0`` (left leg in stance), t = 0."""
+        e, r = self.engine, self.r
+        q_e, v_e, _ = e.model.stance_to_floating(x0[:5], x0[5:])
+        check_rabbit_mjcf(self.mujoco, r.m, e.model, q_e, v_e)
+        r.d.qpos[:], r.d.qvel[:] = q_e, v_e
+        r.d.qpos[1] -= 1e-4  # a soft contact carries load only when penetrated
+        self.mujoco.mj_forward(r.m, r.d)
+        r.stance, self.t, self.t0, self.no_contact = "left", 0.0, 0.0, 0.0
+        self.ctl.clear_correction()
+        self.landing.active = False
+
+    def state(self) -> np.ndarray:
+        """MuJoCo's full integration state (time, qpos, qvel, warm start, ctrl, forces)."""
+        m, d = self.r.m, self.r.d
+        out = np.empty(self.mujoco.mj_stateSize(m, self.spec))
+        self.mujoco.mj_getState(m, d, out, self.spec)
+        return out
+
+    def restore(self, state, stance: str, t0: float) -> None:
+        """Set MuJoCo's state (from :meth:`state`) and the loop's: a step begun at ``t0``."""
+        self.mujoco.mj_setState(self.r.m, self.r.d, np.asarray(state, dtype=float), self.spec)
+        self.r.stance, self.t, self.t0, self.no_contact = stance, float(self.r.d.time), t0, 0.0
+        self.ctl.clear_correction()
+        self.landing.active = False
+
+    def theta(self) -> float:
+        """Return the phase of the leg in stance, from MuJoCo's ``qpos``."""
+        q = np.array(self.r.d.qpos[2:])
+        return float(THETA_ROW @ (q if self.r.stance == "left" else RELABEL @ q))
+
+    def period(self, push: HipPush | None, rec: dict | None, section: float | None = None):
+        """One control period: returns ``(touchdown, reason, at_section)``.
+
+        With ``section`` (a phase value, rad), the period stops where the stance leg's
+        phase reaches it (the last MuJoCo step shortened to land on it, see
+        :meth:`_shorten`); the caller checks ``at_section`` and that the loop is past
+        the landing.
+        """
+        r, ctl, mujoco = self.r, self.ctl, self.mujoco
+        x = r.stance_state()
+        self.landing.before_control(r, x, self.t - self.t0)
+        c = ctl.control(x[:5], x[5:])
+        r.set_torque(c.torque_n_m)
+        if rec is not None:
+            for key, val in (
+                ("t", self.t),
+                ("x", x),
+                ("y", c.y_rad + c.correction_rad),
+                ("dy", c.dy_rad_s + c.correction_rate_rad_s),
+                ("u", c.torque_n_m),
+                ("F", r.foot_force(r.stance)),
+                ("st", int(c.status)),
+            ):
+                rec[key].append(val)
+        for _ in range(self.engine.substeps):
+            r.push(push, self.t)
+            before = self.state() if (section is not None or self.locate) else None
+            mujoco.mj_step(r.m, r.d)
+            self.t += self.engine.settings.dt_s
+            if section is not None and self.theta() >= section:
+                self._shorten(before, lambda: self.theta() - section)
+                return False, "", True
+            if self.locate and self._landing(before):
+                reason = _fall_reason(r, self.engine, self.t, self.t0, self.no_contact, True)
+                gap = r.foot_gap_x()
+                if not reason and gap < self.engine.settings.touchdown_min_x_m:
+                    reason = f"swing foot strikes the ground at x={gap:.3f} m"
+                return not reason, reason, False
+        return (*self._after_period(c), False)
+
+    def _landing(self, before) -> bool:
+        """Return whether, past mid-step, the swing sphere reached the ground in the last step.
+
+        If so, the step is redone to stop ``TOUCHDOWN_GAP_M`` above the ground.
+        """
+        vc, r = self.ctl.constraints, self.r
+        if (self.theta() - vc.theta_plus_rad) / vc.delta_theta_rad <= 0.5:
+            return False
+        if r.sphere_height(r.swing) > 0.0:
+            return False
+        self._shorten(before, lambda: r.sphere_height(r.swing) - TOUCHDOWN_GAP_M)
+        return True
+
+    def _after_period(self, c) -> tuple[bool, str]:
+        r, e = self.r, self.engine
+        swing = "right" if r.stance == "left" else "left"
+        loaded = r.foot_force(r.stance)[1] > 0.0
+        self.no_contact = 0.0 if loaded else self.no_contact + self.ctl.settings.period_s
+        touchdown = (not self.locate) and c.phase > 0.5 and r.foot_force(swing)[1] > 0.0
+        reason = _fall_reason(r, e, self.t, self.t0, self.no_contact, touchdown)
+        if not reason and touchdown:
+            gap = float(r.d.site_xpos[r.site[swing]][0] - r.d.site_xpos[r.site[r.stance]][0])
+            if gap < e.settings.touchdown_min_x_m:
+                reason = f"swing foot strikes the ground at x={gap:.3f} m"
+        return touchdown and not reason, reason
+
+    def touchdown(self) -> None:
+        """Swap the legs' roles and restart the step's clock (the landing update starts)."""
+        r = self.r
+        r.stance = "right" if r.stance == "left" else "left"
+        self.t0 = self.t
+        self.landing.start()
+
+    def _shorten(self, before, miss) -> None:
+        """Redo the last MuJoCo step with the length that makes ``miss()`` vanish.
+
+        ``miss()`` changes sign over the step (the section: the phase's excess; the
+        touchdown: the swing sphere's height above the gap); if it does not (a foot already
+        on the ground), the step is kept whole. From the same
+        state MuJoCo's step is a fixed function of its length (Euler: the positions are
+        quadratic in it), so Brent's method on the length, every trial from the restored
+        state, lands on the event to about 1e-15.
+        """
+        from scipy.optimize import brentq
+
+        m, dt = self.r.m, self.engine.settings.dt_s
+
+        def trial(tau: float) -> float:
+            self.mujoco.mj_setState(m, self.r.d, before, self.spec)
+            m.opt.timestep = tau
+            self.mujoco.mj_step(m, self.r.d)
+            return miss()
+
+        try:
+            if trial(0.0) * trial(dt) > 0.0:
+                return
+            tau = brentq(trial, 0.0, dt, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+            trial(tau)
+        finally:
+            m.opt.timestep = dt
+            self.t = float(self.r.d.time)
+
+
 def run_mujoco(
     engine: HybridEngine,
     x0,
@@ -168,6 +350,7 @@ def run_mujoco(
     push: HipPush | None = None,
     options: RabbitMujocoOptions | None = None,
     landing_blend_phase: float | None = LANDING_BLEND_PHASE,
+    locate_touchdown: bool = True,
 ) -> WalkResult:
     """Walk ``steps`` steps in MuJoCo from the stance state ``x0`` (left leg in stance).
 
@@ -177,62 +360,23 @@ def run_mujoco(
     measured state and blend back to the design over this fraction of the step's phase
     (None: no update, the outputs' landing error goes to the twisting law). The logged
     ``y_rad`` / ``dy_rad_s`` are the errors from the *designed* surface either way.
+    ``locate_touchdown``: the touchdown is the MuJoCo step where the swing sphere reaches
+    the ground past mid-step, redone to stop just above it, and the controller's sampling
+    restarts there (as the hybrid engine's restarts at the impact); False: the first
+    control sample at which the swing sphere carries load (up to one period late).
     """
-    mujoco = _import_mujoco()
-    options = (
-        RabbitMujocoOptions(friction_coefficient=engine.settings.friction_mu)
-        if (options is None)
-        else options
-    )
-    r = _Robot(mujoco, engine, options)
-    q_e, v_e, _ = engine.model.stance_to_floating(x0[:5], x0[5:])
-    check_rabbit_mjcf(mujoco, r.m, engine.model, q_e, v_e)
-    r.d.qpos[:], r.d.qvel[:] = q_e, v_e
-    r.d.qpos[1] -= 1e-4  # a soft contact carries load only when penetrated
-    mujoco.mj_forward(r.m, r.d)
-    logs, t, reason, no_contact = [], 0.0, "", 0.0
+    loop = MujocoLoop(engine, options, landing_blend_phase, locate_touchdown)
+    loop.place(x0)
+    r = loop.r
+    logs, reason = [], ""
     rec = _new_log(0.0, float(r.d.site_xpos[r.site["left"]][0]))
-    ctl, dt, tdmin = engine.controller, engine.settings.dt_s, engine.settings.touchdown_min_x_m
-    ctl.clear_correction()
-    landing = _Landing(ctl, landing_blend_phase)
     while len(logs) < steps and not reason:
-        x = r.stance_state()
-        landing.before_control(r, x, t - rec["t0"])
-        c = ctl.control(x[:5], x[5:])
-        r.set_torque(c.torque_n_m)
-        for key, val in (
-            ("t", t),
-            ("x", x),
-            ("y", c.y_rad + c.correction_rad),
-            ("dy", c.dy_rad_s + c.correction_rate_rad_s),
-            ("u", c.torque_n_m),
-            ("F", r.foot_force(r.stance)),
-            ("st", int(c.status)),
-        ):
-            rec[key].append(val)
-        for _ in range(engine.substeps):
-            r.push(push, t)
-            mujoco.mj_step(r.m, r.d)
-            t += dt
-        swing = "right" if r.stance == "left" else "left"
-        no_contact = (
-            no_contact + engine.controller.settings.period_s
-            if (r.foot_force(r.stance)[1] <= 0.0)
-            else 0.0
-        )
-        touchdown = c.phase > 0.5 and r.foot_force(swing)[1] > 0.0
-        reason = _fall_reason(r, engine, t, rec["t0"], no_contact, touchdown)
-        if not reason and touchdown:
-            gap = float(r.d.site_xpos[r.site[swing]][0] - r.d.site_xpos[r.site[r.stance]][0])
-            if gap < tdmin:
-                reason = f"swing foot strikes the ground at x={gap:.3f} m"
-                break
-            logs.append(_close(rec, t, True))
-            r.stance = swing
-            rec = _new_log(t, float(r.d.site_xpos[r.site[swing]][0]))
-            landing.start()
+        touchdown, reason, _ = loop.period(push, rec)
+        if touchdown:
+            logs.append(_close(rec, loop.t, True))
+            loop.touchdown()
+            rec = _new_log(loop.t, float(r.d.site_xpos[r.site[r.stance]][0]))
     if reason:
-        logs.append(_close(rec, t, False))
-    ctl.clear_correction()
-    final = r.stance_state()
-    return WalkResult(tuple(logs), bool(reason), reason, final)
+        logs.append(_close(rec, loop.t, False))
+    loop.ctl.clear_correction()
+    return WalkResult(tuple(logs), bool(reason), reason, r.stance_state())

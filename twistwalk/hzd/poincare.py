@@ -23,8 +23,11 @@ import numpy as np
 from scipy.optimize import newton
 
 from twistwalk.control._checks import positive
-from twistwalk.errors import SimulationError
+from twistwalk.errors import ParameterError, SimulationError
 from twistwalk.hzd.simulate import HybridEngine
+
+#: The hybrid engine's section, in words.
+HYBRID_SECTION = "just after the impact (relabelled), the pitch solved from both feet on the ground"
 
 #: Names of the section coordinates.
 SECTION_COORDS = (
@@ -89,6 +92,10 @@ class PoincareResult:
         Complex, sorted by decreasing modulus.
     step : float
         Finite-difference step (absolute, in rad and rad/s).
+    engine : str
+        The closed loop's engine (``"hybrid"`` or ``"mujoco"``).
+    section : str
+        The section, in words.
     """
 
     z: np.ndarray
@@ -96,6 +103,8 @@ class PoincareResult:
     jacobian: np.ndarray
     eigenvalues: np.ndarray
     step: float
+    engine: str = "hybrid"
+    section: str = HYBRID_SECTION
 
     @property
     def spectral_radius(self) -> float:
@@ -110,7 +119,8 @@ class PoincareResult:
     def summary(self) -> str:
         """Every eigenvalue, and the verdict."""
         lines = [
-            f"closed-loop Poincaré map at |P(z) - z| = {self.residual:.2e} (FD step {self.step:g})"
+            f"{self.engine} engine's closed-loop Poincaré map at |P(z) - z| = "
+            f"{self.residual:.2e} (FD step {self.step:g}; section: {self.section})"
         ]
         for k, lam in enumerate(self.eigenvalues):
             lines.append(
@@ -130,6 +140,8 @@ class PoincareResult:
             "spectral_radius": self.spectral_radius,
             "all_inside_unit_circle": self.stable,
             "fd_step": self.step,
+            "engine": self.engine,
+            "section": self.section,
             "coordinates": list(SECTION_COORDS),
         }
 
@@ -155,18 +167,220 @@ def poincare_jacobian(
     positive("step", step)
     x_plus = np.asarray(x_plus, dtype=float)
     pitch = float(x_plus[0])
-    z0 = section_coordinates(x_plus)
-    p0 = closed_loop_map(engine, z0, pitch)
-    J = np.empty((9, 9))
-    for k in range(9):
-        e = np.zeros(9)
+    return fd_jacobian(
+        lambda z: closed_loop_map(engine, z, pitch), section_coordinates(x_plus), step, refine
+    )
+
+
+def fd_jacobian(map_, z0, step: float, refine: bool = True, p0=None, **labels) -> PoincareResult:
+    """Central differences of ``map_`` (R^9 -> R^9) at ``z0``, its eigenvalues, one Newton step.
+
+    ``p0``: ``map_(z0)`` if already known (the map is deterministic). ``labels``: the
+    :class:`PoincareResult`'s ``engine`` and ``section``.
+    """
+    positive("step", step)
+    z0 = np.asarray(z0, dtype=float)
+    n = z0.size
+    p0 = map_(z0) if p0 is None else np.asarray(p0, dtype=float)
+    J = np.empty((n, n))
+    for k in range(n):
+        e = np.zeros(n)
         e[k] = step
-        J[:, k] = closed_loop_map(engine, z0 + e, pitch) - closed_loop_map(engine, z0 - e, pitch)
-        J[:, k] /= 2.0 * step
+        J[:, k] = (map_(z0 + e) - map_(z0 - e)) / (2.0 * step)
     z, residual = z0, float(np.max(np.abs(p0 - z0)))
     if refine:
-        z = z0 + np.linalg.solve(np.eye(9) - J, p0 - z0)
-        residual = float(np.max(np.abs(closed_loop_map(engine, z, pitch) - z)))
+        z = z0 + np.linalg.solve(np.eye(n) - J, p0 - z0)
+        residual = float(np.max(np.abs(map_(z) - z)))
     lam = np.linalg.eigvals(J)
     lam = lam[np.argsort(-np.abs(lam))]
-    return PoincareResult(z, residual, J, lam, float(step))
+    return PoincareResult(z, residual, J, lam, float(step), **labels)
+
+
+# ----------------------------------------------------------------------------- MuJoCo
+#: Default section of the MuJoCo map: the phase at this fraction of the designed step.
+MUJOCO_SECTION_PHASE = 0.5
+
+
+@dataclass(frozen=True)
+class MujocoSection:
+    """A point of the MuJoCo closed loop on the section ``theta = theta_s``.
+
+    Attributes
+    ----------
+    state : numpy.ndarray
+        MuJoCo's full integration state there (``mjSTATE_INTEGRATION``: time, qpos, qvel,
+        the solver's warm start, ctrl, applied forces).
+    stance : str
+        The leg in stance (``"left"`` or ``"right"``).
+    step_start_s : float
+        World time of the step's start (the touchdown), for the fall checks.
+    z : numpy.ndarray
+        Section coordinates (9, :data:`SECTION_COORDS`), in stance labels.
+    """
+
+    state: np.ndarray
+    stance: str
+    step_start_s: float
+    z: np.ndarray
+
+    @property
+    def time_s(self) -> float:
+        """MuJoCo's time at the section."""
+        return float(self.state[0])
+
+
+class MujocoSectionMap:
+    """The MuJoCo closed loop's Poincaré map on the mid-stance section ``theta = theta_s``.
+
+    ``theta_s = theta+ + section_phase (theta- - theta+)`` of the designed gait: the
+    stance leg's phase, crossed once per step, away from the landing (the landing update
+    must have blended out before it; checked). The crossing is found between MuJoCo steps
+    and the last step shortened to land on it. Each application restarts the
+    controller's sampling at the section (as the hybrid engine's map restarts it at the
+    impact), runs one step through the touchdown (the legs swap roles) to the next
+    crossing, and reads the state in the new stance labels: a step-to-step map.
+
+    The coordinates: MuJoCo's 14 (``x, z`` of the hip, pitch, four joints and their
+    rates) less the hip's ``x`` (translation invariance: the map commutes with a shift,
+    which would give an eigenvalue of exactly 1 that says nothing about stability) and
+    less the pitch (fixed by ``theta = theta_s``), less the stance foot's contact state
+    (its penetration and its velocity, 2 + 2 numbers that the soft contact, time
+    constant 5 ms, sets within milliseconds): ``z`` = the stance-pinned model's
+    ``(q_a, v)``, 9 numbers. :meth:`lift` turns ``z`` into a MuJoCo state with the
+    stance foot at the base point's position and velocity (penetration and creep kept),
+    the hip placed by the kinematics, and the base point's solver warm start.
+    """
+
+    def __init__(
+        self,
+        engine: HybridEngine,
+        section_phase: float = MUJOCO_SECTION_PHASE,
+        options=None,
+        landing_blend_phase: float | None = None,
+    ) -> None:
+        from twistwalk.hzd.mujoco_engine import LANDING_BLEND_PHASE, MujocoLoop
+
+        if not 0.0 < float(section_phase) < 1.0:
+            raise ParameterError(f"section_phase={section_phase} must be in (0, 1)")
+        blend = LANDING_BLEND_PHASE if landing_blend_phase is None else landing_blend_phase
+        self.engine, self.loop = engine, MujocoLoop(engine, options, blend)
+        vc = engine.controller.constraints
+        self.section_phase = float(section_phase)
+        self.theta_s = float(vc.theta_plus_rad + section_phase * vc.delta_theta_rad)
+        self.label = f"theta = {self.theta_s:.4f} rad ({section_phase:g} of the designed step)"
+
+    def _here(self, step_start_s: float) -> MujocoSection:
+        r = self.loop.r
+        return MujocoSection(
+            self.loop.state(), r.stance, step_start_s, section_coordinates(r.stance_state())
+        )
+
+    def first(self, x0) -> MujocoSection:
+        """Place the robot at the stance state ``x0`` and walk to the section (no landing)."""
+        self.loop.place(x0)
+        while True:
+            _, reason, at = self.loop.period(None, None, self.theta_s)
+            if reason:
+                raise SimulationError(f"MuJoCo Poincaré map: fell before the section ({reason})")
+            if at:
+                return self._here(0.0)
+
+    def advance(self, sec: MujocoSection) -> MujocoSection:
+        """One step: from the section point ``sec`` through a touchdown to the next crossing.
+
+        Raises
+        ------
+        SimulationError
+            On a fall, or if the section is reached with the landing update in force.
+        """
+        loop = self.loop
+        loop.restore(sec.state, sec.stance, sec.step_start_s)
+        landed = False
+        while True:
+            touchdown, reason, at = loop.period(None, None, self.theta_s if landed else None)
+            if reason:
+                raise SimulationError(f"MuJoCo Poincaré map: the step falls ({reason})")
+            if touchdown:
+                loop.touchdown()
+                landed = True
+            if at:
+                break
+        corr = loop.ctl.correction
+        if loop.landing.active or (corr is not None and corr.theta_end_rad > self.theta_s):
+            raise SimulationError(
+                f"MuJoCo Poincaré map: the section {self.label} comes before the landing "
+                "update has blended out; take a later section_phase"
+            )
+        return self._here(loop.t0)
+
+    def lift(self, base: MujocoSection, z) -> MujocoSection:
+        """Return the MuJoCo state of coordinates ``z`` beside ``base`` (class docstring)."""
+        from twistwalk.hzd.model import RELABEL
+
+        loop, model = self.loop, self.engine.model
+        z = np.asarray(z, dtype=float)
+        loop.restore(base.state, base.stance, base.step_start_s)
+        mj, r = loop.mujoco, loop.r
+        mj.mj_forward(r.m, r.d)
+        jac = np.zeros((3, r.m.nv))
+        mj.mj_jacSite(r.m, r.d, jac, None, r.site[base.stance])
+        foot = np.array(r.d.site_xpos[r.site[base.stance]])[[0, 2]]
+        foot_v = (jac @ r.d.qvel)[[0, 2]]
+        q_s = np.concatenate([[self.theta_s - z[0] - 0.5 * z[1]], z[:4]])
+        q_e, v_e, _ = model.stance_to_floating(q_s, z[4:])
+        q_e[:2] += foot
+        v_e[:2] += foot_v
+        if base.stance == "right":
+            q_e[2:], v_e[2:] = RELABEL @ q_e[2:], RELABEL @ v_e[2:]
+        loop.restore(base.state, base.stance, base.step_start_s)
+        r.d.qpos[:], r.d.qvel[:] = q_e, v_e
+        return MujocoSection(loop.state(), base.stance, base.step_start_s, z.copy())
+
+    def __call__(self, base: MujocoSection, z) -> np.ndarray:
+        """``P(z)``: the next section's coordinates from the lifted ``z``."""
+        return self.advance(self.lift(base, z)).z
+
+
+@dataclass(frozen=True)
+class MujocoOrbit:
+    """MuJoCo's own periodic orbit, found by walking (no push) on the section map.
+
+    Attributes
+    ----------
+    section : MujocoSection
+        The last section point (the fixed point's estimate).
+    residuals : tuple of float
+        ``max |z_{k+1} - z_k|`` step after step.
+    step_durations_s : tuple of float
+        Time between consecutive sections.
+    """
+
+    section: MujocoSection
+    residuals: tuple[float, ...]
+    step_durations_s: tuple[float, ...]
+
+
+def find_mujoco_orbit(
+    smap: MujocoSectionMap, x0, tol: float = 1e-5, max_steps: int = 40
+) -> MujocoOrbit:
+    """Walk without the push from ``x0`` until the section point moves less than ``tol``."""
+    positive("tol", tol)
+    sec = smap.first(x0)
+    residuals, durations = [], []
+    while len(residuals) < max_steps:
+        nxt = smap.advance(sec)
+        residuals.append(float(np.max(np.abs(nxt.z - sec.z))))
+        durations.append(nxt.time_s - sec.time_s)
+        sec = nxt
+        if residuals[-1] < tol:
+            break
+    return MujocoOrbit(sec, tuple(residuals), tuple(durations))
+
+
+def mujoco_poincare_jacobian(
+    smap: MujocoSectionMap, base: MujocoSection, step: float, p0=None
+) -> PoincareResult:
+    """Central differences of the MuJoCo section map at ``base`` (lifted), one Newton step."""
+    return fd_jacobian(
+        lambda z: smap(base, z), base.z, step, True, p0, engine="mujoco", section=smap.label
+    )

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -28,14 +29,21 @@ import numpy as np
 
 from twistwalk.control._checks import nonnegative, positive
 from twistwalk.control.certificate import certified_gains
-from twistwalk.errors import ParameterError
+from twistwalk.errors import ParameterError, SimulationError
 from twistwalk.hzd.control import OutputController, RabbitTuning, tune_rabbit
 from twistwalk.hzd.design import HzdGait, design_gait
 from twistwalk.hzd.feasible import PointFootLimits
 from twistwalk.hzd.metrics import StepSettling, walk_settling
 from twistwalk.hzd.model import THETA_ROW, RabbitModel
 from twistwalk.hzd.outputs import VirtualConstraints
-from twistwalk.hzd.poincare import PoincareResult, poincare_jacobian, section_state
+from twistwalk.hzd.poincare import (
+    MujocoSectionMap,
+    PoincareResult,
+    find_mujoco_orbit,
+    mujoco_poincare_jacobian,
+    poincare_jacobian,
+    section_state,
+)
 from twistwalk.hzd.simulate import EngineSettings, HipPush, HybridEngine, WalkResult
 from twistwalk.hzd.stance import StanceModel
 from twistwalk.output_paths import OutputDirError
@@ -88,7 +96,14 @@ class RabbitScenario:
     tol_y_rad, tol_dy_rad_s : float
         Settling tolerances.
     poincare_steps : tuple of float
-        Finite-difference steps of the Poincaré Jacobian (one Jacobian each; empty: none).
+        Finite-difference steps of the Poincaré Jacobian (one Jacobian each; empty: none),
+        in the engine that walks: the hybrid engine's map on the post-impact section, or
+        MuJoCo's on the mid-stance section (:class:`twistwalk.hzd.poincare.MujocoSectionMap`).
+    poincare_section_phase : float
+        MuJoCo's section: ``theta`` at this fraction of the designed step.
+    poincare_orbit_tol, poincare_orbit_steps : float, int
+        MuJoCo's own orbit: walk (no push) until the section point moves less than the
+        tolerance, at most this many steps.
     """
 
     steps: int = 20
@@ -107,6 +122,9 @@ class RabbitScenario:
     tol_y_rad: float = 1e-3
     tol_dy_rad_s: float = 1e-2
     poincare_steps: tuple[float, ...] = field(default=(1e-3, 3e-3))
+    poincare_section_phase: float = 0.5
+    poincare_orbit_tol: float = 1e-5
+    poincare_orbit_steps: int = 40
 
     def __post_init__(self) -> None:
         if int(self.steps) != self.steps or self.steps < 1:
@@ -118,6 +136,17 @@ class RabbitScenario:
             raise ParameterError(f"gains={self.gains!r}: use 'rules' or 'certified'")
         for s in self.poincare_steps:
             positive("poincare_steps", s)
+        if not 0.0 < self.poincare_section_phase < 1.0:
+            raise ParameterError(
+                f"poincare_section_phase={self.poincare_section_phase} must be in (0, 1)"
+            )
+        positive("poincare_orbit_tol", self.poincare_orbit_tol)
+        if int(self.poincare_orbit_steps) != self.poincare_orbit_steps or (
+            self.poincare_orbit_steps < 1
+        ):
+            raise ParameterError(
+                f"poincare_orbit_steps={self.poincare_orbit_steps} must be a positive integer"
+            )
         HipPush(tuple(self.push_force_n), self.push_start_s, self.push_duration_s)
 
 
@@ -175,7 +204,8 @@ class RabbitRun:
             f"(worst {_seconds(s['settling']['worst_s'])})",
         ]
         for p in self.poincare:
-            lines.append("hybrid engine's " + p.summary())
+            lines.append(p.summary())
+        lines.extend(_poincare_lines(s["poincare_details"]))
         lines.append(PROMISE)
         return "\n".join(lines)
 
@@ -295,13 +325,108 @@ def run_rabbit(
     else:
         walk = eng.run(x0, sc.steps, hip_push if sc.push else None)
     settling = walk_settling(walk, sc.settling_time_s, sc.tol_y_rad, sc.tol_dy_rad_s)
-    poinc = tuple(poincare_jacobian(eng, x_orbit, step=s) for s in sc.poincare_steps)
+    poinc, details = _poincare(engine, eng, x_orbit, sc)
     summary = _summary(engine, sc, gait, tuning, mu1, mu2, walk, settling, poinc)
+    summary["poincare_details"] = details
     run = RabbitRun(sc, gait, tuning, mu1, mu2, walk, settling, poinc, summary)
     if out_dir is not None:
         files = _write(out_dir, run)
         run = RabbitRun(sc, gait, tuning, mu1, mu2, walk, settling, poinc, summary, files)
     return run
+
+
+def _poincare(engine: str, eng: HybridEngine, x_orbit, sc: RabbitScenario):
+    """Return the Jacobians of the walking engine's Poincaré map and their details.
+
+    The hybrid engine: on the post-impact section at the designed orbit (one Newton step).
+    MuJoCo: its own orbit first (walked without the push on the mid-stance section), then
+    the Jacobians there. A fall inside the map is reported in ``details["error"]`` (and the
+    verdict is then not ok), not raised.
+    """
+    t_wall = time.perf_counter()
+    details: dict = {"engine": engine, "error": None, "fd_steps": list(sc.poincare_steps)}
+    results: list[PoincareResult] = []
+    if not sc.poincare_steps:
+        return (), details
+    n_dims = 9  # a column per coordinate, two runs each, and the Newton step's check
+    try:
+        if engine == "mujoco":
+            results = _mujoco_poincare(eng, x_orbit, sc, details)
+            runs = details["orbit"]["steps_walked"] + 1 + (2 * n_dims + 1) * len(results)
+        else:
+            results = [poincare_jacobian(eng, x_orbit, step=s) for s in sc.poincare_steps]
+            runs = (2 * n_dims + 2) * len(results)
+    except SimulationError as exc:
+        details["error"], runs = str(exc), None
+    details["section"] = results[0].section if results else None
+    details["map_evaluations"] = runs
+    details["wall_s"] = time.perf_counter() - t_wall
+    details["step_agreement"] = _agreement(results)
+    return tuple(results), details
+
+
+def _mujoco_poincare(eng, x_orbit, sc, details: dict) -> list:
+    smap = MujocoSectionMap(eng, sc.poincare_section_phase)
+    orbit = find_mujoco_orbit(smap, x_orbit, sc.poincare_orbit_tol, sc.poincare_orbit_steps)
+    base = orbit.section
+    p0 = smap(base, base.z)
+    details["orbit"] = {
+        "start": "the designed orbit's post-impact state, no push, no initial error",
+        "steps_walked": len(orbit.residuals),
+        "section_residuals": list(orbit.residuals),
+        "step_durations_s": list(orbit.step_durations_s),
+        "fixed_point_residual_lifted": float(np.max(np.abs(p0 - base.z))),
+        "section_point_z": [float(v) for v in base.z],
+        "theta_dot_rad_s": float(THETA_ROW @ base.z[4:]),
+    }
+    return [mujoco_poincare_jacobian(smap, base, s, p0) for s in sc.poincare_steps]
+
+
+def _agreement(results) -> dict | None:
+    """How the Jacobians of the different finite-difference steps agree."""
+    if len(results) < 2:
+        return None
+    radii = [p.spectral_radius for p in results]
+    ref = results[0]
+    return {
+        "spectral_radii": radii,
+        "spectral_radius_spread": float(max(radii) - min(radii)),
+        "eigenvalue_difference_max": float(
+            max(np.max(np.abs(p.eigenvalues - ref.eigenvalues)) for p in results[1:])
+        ),
+        "jacobian_difference_max": float(
+            max(np.max(np.abs(p.jacobian - ref.jacobian)) for p in results[1:])
+        ),
+    }
+
+
+def _poincare_lines(details: dict) -> list[str]:
+    """Return the report's lines about the map, besides the eigenvalues."""
+    lines = []
+    orbit = details.get("orbit")
+    if orbit is not None:
+        lines.append(
+            f"MuJoCo's own orbit: {orbit['steps_walked']} steps walked without the push, the "
+            f"section point moved {orbit['section_residuals'][-1]:.2e} in the last one; "
+            f"step {orbit['step_durations_s'][-1]:.3f} s, theta_dot at the section "
+            f"{orbit['theta_dot_rad_s']:.4f} rad/s; |P(z) - z| = "
+            f"{orbit['fixed_point_residual_lifted']:.2e} at the lifted point"
+        )
+    agree = details.get("step_agreement")
+    if agree is not None:
+        radii = ", ".join(f"{r:.4f}" for r in agree["spectral_radii"])
+        lines.append(
+            f"finite-difference steps {details['fd_steps']}: spectral radii {radii} "
+            f"(eigenvalues differ by at most {agree['eigenvalue_difference_max']:.2e})"
+        )
+    if details.get("error"):
+        lines.append(f"Poincaré map NOT computed: {details['error']}")
+    if details["fd_steps"] and details["map_evaluations"] is not None:
+        lines.append(
+            f"Poincaré map cost: {details['map_evaluations']} one-step runs, "
+            f"{details['wall_s']:.0f} s of wall time"
+        )
+    return lines
 
 
 def _walk_numbers(walk: WalkResult) -> dict:
@@ -366,7 +491,7 @@ def _summary(engine, sc, gait, tuning, mu1, mu2, walk, settling, poinc) -> dict:
             "target_s": sc.settling_time_s,
         },
         "poincare": [p.as_dict() for p in poinc],
-        "poincare_engine": "hybrid (the map is taken through the rigid impact map)",
+        "poincare_engine": engine,
         "verdict": {
             "walked": walked,
             "settled_every_step": settled,
