@@ -74,8 +74,8 @@ def _measure(walk) -> dict:
 
 
 def run_cell(job) -> dict:
-    """One engine on one cell: ``job = (engine, path, force, tc, err, steps)``."""
-    engine, path, force, tc, err, steps = job
+    """One engine on one cell: ``job = (engine, path, force, tc, err, steps, locate)``."""
+    engine, path, force, tc, err, steps, locate = job
     eng, x0, push = _setup(path, force, err)
     if engine == "hybrid":
         return _measure(eng.run(x0, steps, push))
@@ -84,7 +84,10 @@ def run_cell(job) -> dict:
 
     blend = LANDING_BLEND_PHASE if engine == "mujoco-update" else None
     opts = RabbitMujocoOptions(timeconst_s=tc)
-    return _measure(run_mujoco(eng, x0, steps, push, opts, landing_blend_phase=blend))
+    walk = run_mujoco(
+        eng, x0, steps, push, opts, landing_blend_phase=blend, locate_touchdown=locate
+    )
+    return _measure(walk)
 
 
 def _fmt(r: dict, steps: int) -> str:
@@ -98,7 +101,15 @@ def main(argv=None) -> int:
     ap.add_argument("--gait", action="append", required=True, help="LABEL=PATH.npz")
     ap.add_argument("--steps", type=int, default=6)
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument(
+        "--touchdown",
+        choices=("located", "sample"),
+        default="located",
+        help="MuJoCo's touchdown: located inside the step, the control clock restarted "
+        "there (the default), or the first control sample with load on the swing foot",
+    )
     args = ap.parse_args(argv)
+    locate = args.touchdown == "located"
     gaits = {}
     for g in args.gait:
         if "=" not in g:
@@ -107,9 +118,9 @@ def main(argv=None) -> int:
         gaits[k] = v
     cells = _cells(list(gaits))
     hyb_keys = sorted({(g, f, e) for g, f, _, e in cells})
-    jobs = [("hybrid", gaits[g], f, 0.005, e, args.steps) for g, f, e in hyb_keys]
+    jobs = [("hybrid", gaits[g], f, 0.005, e, args.steps, locate) for g, f, e in hyb_keys]
     for mode in ("mujoco-raw", "mujoco-update"):
-        jobs += [(mode, gaits[g], f, tc, e, args.steps) for g, f, tc, e in cells]
+        jobs += [(mode, gaits[g], f, tc, e, args.steps, locate) for g, f, tc, e in cells]
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         res = list(pool.map(run_cell, jobs))
     keys = [(j[0], j[1], j[2], j[3] if j[0] != "hybrid" else None, j[4]) for j in jobs]
@@ -130,6 +141,7 @@ def main(argv=None) -> int:
         f"update {count['mujoco-raw']}/{n}, with update {count['mujoco-update']}/{n}"
     )
     print("T = worst settling of the designed-surface error (s), P = last step's duration (s)")
+    print(f"MuJoCo's touchdown: {args.touchdown}")
     for (m, p, f, tc, e), r in out.items():
         if r["reason"]:
             print(f"  {m} {p} F={f} tc={tc} err={e}: {r['reason']}")

@@ -34,3 +34,10 @@ def test_two_mujoco_steps_walk_and_settle(gait):
     assert not walk.fell, walk.fall_reason
     assert walk.completed_steps == 2
     assert all(s.within_target for s in walk_settling(walk, sc.settling_time_s))
+    # the touchdown is located inside MuJoCo's step and the control clock restarts there
+    second = walk.steps[1]
+    assert second.start_s == walk.steps[0].end_s == second.t_s[0]
+    ticks = (second.t_s - second.start_s) / sc.period_s
+    np.testing.assert_allclose(ticks, np.arange(len(ticks)), atol=1e-6)
+    off_grid = second.start_s / sc.dt_s - round(second.start_s / sc.dt_s)
+    assert abs(off_grid) > 1e-6  # not on MuJoCo's step grid: the step was shortened

@@ -67,16 +67,18 @@ def test_the_map_is_deterministic_from_a_state_copy(smap, first_two, gait):
         early.advance(early.first(orbit_post_impact_state(gait)))
 
 
-def test_a_weak_pd_gives_a_mujoco_map_not_all_inside(gait, first_two):
+def test_a_weak_pd_gives_a_mujoco_map_not_all_inside(gait):
     # the hybrid engine's unstable case: the boundary-layer law inside its layer is a weak
-    # PD (kp = 0.2, kd = 0.1), no projection; the pre-feedback still cancels the model
+    # PD (kp = 0.2, kd = 0.1), no projection; the pre-feedback still cancels the model.
+    # Without the landing update, as in the hybrid engine (measured: radius 4.8; with the
+    # update, which re-anchors the outputs at every landing, the map is inside)
     sc = RabbitScenario(poincare_steps=())
     engine, tuning, *_ = build_closed_loop(gait, sc)
     weak = tuning.settings(
         mu1=0.01, mu2=0.02, law="boundary_layer", limits=None, period_s=sc.period_s
     )
     engine.controller.settings = weak
-    smap = MujocoSectionMap(engine)
+    smap = MujocoSectionMap(engine, landing_blend_phase=None)
     base = smap.first(orbit_post_impact_state(gait))
     res = mujoco_poincare_jacobian(smap, base, 1e-3)
     assert res.engine == "mujoco"

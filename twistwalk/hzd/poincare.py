@@ -24,6 +24,7 @@ from scipy.optimize import newton
 
 from twistwalk.control._checks import positive
 from twistwalk.errors import ParameterError, SimulationError
+from twistwalk.hzd.mujoco_engine import LANDING_BLEND_PHASE, MujocoLoop
 from twistwalk.hzd.simulate import HybridEngine
 
 #: The hybrid engine's section, in words.
@@ -256,14 +257,12 @@ class MujocoSectionMap:
         engine: HybridEngine,
         section_phase: float = MUJOCO_SECTION_PHASE,
         options=None,
-        landing_blend_phase: float | None = None,
+        landing_blend_phase: float | None = LANDING_BLEND_PHASE,
     ) -> None:
-        from twistwalk.hzd.mujoco_engine import LANDING_BLEND_PHASE, MujocoLoop
-
         if not 0.0 < float(section_phase) < 1.0:
             raise ParameterError(f"section_phase={section_phase} must be in (0, 1)")
-        blend = LANDING_BLEND_PHASE if landing_blend_phase is None else landing_blend_phase
-        self.engine, self.loop = engine, MujocoLoop(engine, options, blend)
+        self.engine = engine
+        self.loop = MujocoLoop(engine, options, landing_blend_phase)
         vc = engine.controller.constraints
         self.section_phase = float(section_phase)
         self.theta_s = float(vc.theta_plus_rad + section_phase * vc.delta_theta_rad)
