@@ -22,6 +22,10 @@ from twistwalk.hzd.scenario import (
 
 pytest.importorskip("mujoco")
 
+#: Coarser than the scenario's (1e-3 s, 2.5e-4 s) for the 19-run Jacobians (the MuJoCo
+#: contact's time constant, 5 ms, stays above 2 dt).
+COARSE = {"period_s": 2e-3, "dt_s": 5e-4}
+
 
 @pytest.fixture(scope="module")
 def smap(gait):
@@ -72,7 +76,7 @@ def test_a_weak_pd_gives_a_mujoco_map_not_all_inside(gait):
     # PD (kp = 0.2, kd = 0.1), no projection; the pre-feedback still cancels the model.
     # Without the landing update, as in the hybrid engine (measured: radius 4.8; with the
     # update, which re-anchors the outputs at every landing, the map is inside)
-    sc = RabbitScenario(poincare_steps=())
+    sc = RabbitScenario(poincare_steps=(), **COARSE)
     engine, tuning, *_ = build_closed_loop(gait, sc)
     weak = tuning.settings(
         mu1=0.01, mu2=0.02, law="boundary_layer", limits=None, period_s=sc.period_s
@@ -87,7 +91,7 @@ def test_a_weak_pd_gives_a_mujoco_map_not_all_inside(gait):
 
 
 def test_the_scenario_reports_mujocos_map(gait, tmp_path):
-    sc = RabbitScenario(poincare_steps=(3e-3,), poincare_orbit_steps=2)
+    sc = RabbitScenario(poincare_steps=(3e-3,), poincare_orbit_steps=2, **COARSE)
     out = tmp_path / "run"
     run = run_rabbit(steps=1, push=False, engine="mujoco", out=out, gait=gait, scenario=sc)
     summary = json.loads((out / "summary.json").read_text())
