@@ -6,8 +6,11 @@ model is used but the controller. Every control period the floating state is rea
 turned into stance coordinates (the leg in stance decides the relabelling), the
 :class:`twistwalk.hzd.control.OutputController` is evaluated and its torques held for the
 period. The push is applied at the hip (``mj_applyFT``). A step ends when the swing foot's
-sphere touches the ground past mid-step (phase ``s > 0.5``): the legs swap roles and the
-controller's clock restarts; MuJoCo's contact resolves the impact itself (no impact map).
+sphere reaches the ground past mid-step (phase ``s > 0.5``): that MuJoCo step is redone,
+from a copy of MuJoCo's full state, with the length that stops the sphere just above the
+ground, the legs swap roles and the controller's sampling restarts there (as the hybrid
+engine's restarts at the impact); MuJoCo's contact resolves the impact itself (no impact
+map). The same state copies serve the Poincaré map's section (:mod:`twistwalk.hzd.poincare`).
 
 The landing: the soft contact needs several milliseconds to stop the new stance foot, and
 the joints keep moving meanwhile, so every landing leaves an output error of about

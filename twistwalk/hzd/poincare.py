@@ -1,6 +1,10 @@
 """The closed-loop Poincaré map of RABBIT and its Jacobian by finite differences.
 
-Section: just after an impact (relabelled, the controller's clock at zero). A post-impact
+Two engines, two sections. The hybrid engine (below): just after the impact. MuJoCo
+(:class:`MujocoSectionMap`, at the end): its soft landing has no post-impact state, so the
+section is the stance leg's phase at mid-stance; the coordinates are the same 9.
+
+Hybrid section: just after an impact (relabelled, the controller's clock at zero). A post-impact
 stance state ``(q, v)`` has both feet on the ground, ``p_swing,z(q) = 0``, so its
 independent coordinates are ``z = (q_a, v)`` (the four joint angles and the five
 velocities, 9 numbers); the torso pitch ``q_0`` is solved from the foot-height constraint.
