@@ -90,7 +90,9 @@ def run_cell(job) -> dict:
     return _measure(walk)
 
 
-def _fmt(r: dict, steps: int) -> str:
+def _fmt(r: dict | None, steps: int) -> str:
+    if r is None:
+        return "-"
     if r["steps"] >= steps and not r["reason"]:
         return f"{r['steps']}/{steps} T={r['worst_s']:.2f} P={r['last_step_s']:.2f}"
     return f"{r['steps']}/{steps} FELL"
@@ -108,8 +110,18 @@ def main(argv=None) -> int:
         help="MuJoCo's touchdown: located inside the step, the control clock restarted "
         "there (the default), or the first control sample with load on the swing foot",
     )
+    ap.add_argument(
+        "--runs",
+        default="hybrid,mujoco-raw,mujoco-update",
+        help="comma-separated columns to run: hybrid, mujoco-raw (no landing update), "
+        "mujoco-update (the default engine); the others print as '-'",
+    )
     args = ap.parse_args(argv)
     locate = args.touchdown == "located"
+    runs = [r.strip() for r in args.runs.split(",") if r.strip()]
+    unknown = set(runs) - {"hybrid", "mujoco-raw", "mujoco-update"}
+    if unknown or not runs:
+        raise ParameterError(f"--runs {args.runs!r}: use hybrid, mujoco-raw, mujoco-update")
     gaits = {}
     for g in args.gait:
         if "=" not in g:
@@ -118,9 +130,12 @@ def main(argv=None) -> int:
         gaits[k] = v
     cells = _cells(list(gaits))
     hyb_keys = sorted({(g, f, e) for g, f, _, e in cells})
-    jobs = [("hybrid", gaits[g], f, 0.005, e, args.steps, locate) for g, f, e in hyb_keys]
+    jobs = []
+    if "hybrid" in runs:
+        jobs += [("hybrid", gaits[g], f, 0.005, e, args.steps, locate) for g, f, e in hyb_keys]
     for mode in ("mujoco-raw", "mujoco-update"):
-        jobs += [(mode, gaits[g], f, tc, e, args.steps, locate) for g, f, tc, e in cells]
+        if mode in runs:
+            jobs += [(mode, gaits[g], f, tc, e, args.steps, locate) for g, f, tc, e in cells]
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         res = list(pool.map(run_cell, jobs))
     keys = [(j[0], j[1], j[2], j[3] if j[0] != "hybrid" else None, j[4]) for j in jobs]
@@ -129,16 +144,17 @@ def main(argv=None) -> int:
           f"{'MuJoCo, no update':<22} | {'MuJoCo, landing update':<22}")  # fmt: skip
     count = dict.fromkeys(("hybrid", "mujoco-raw", "mujoco-update"), 0)
     for g, f, tc, e in cells:
-        row = [out[("hybrid", gaits[g], f, None, e)]]
-        row += [out[(m, gaits[g], f, tc, e)] for m in ("mujoco-raw", "mujoco-update")]
+        row = [out.get(("hybrid", gaits[g], f, None, e))]
+        row += [out.get((m, gaits[g], f, tc, e)) for m in ("mujoco-raw", "mujoco-update")]
         for m, r in zip(count, row, strict=True):
-            count[m] += int(r["steps"] >= args.steps and not r["reason"])
+            count[m] += int(r is not None and r["steps"] >= args.steps and not r["reason"])
         cols = " | ".join(f"{_fmt(r, args.steps):<22}" for r in row)
         print(f"{g:>5} {f:6.0f} {tc * 1e3:6.1f} {e:5.2f} | {cols}")
     n = len(cells)
     print(
-        f"walked {args.steps}/{args.steps}: hybrid {count['hybrid']}/{n}, MuJoCo without "
-        f"update {count['mujoco-raw']}/{n}, with update {count['mujoco-update']}/{n}"
+        f"walked {args.steps}/{args.steps} (of the columns run: {', '.join(runs)}): hybrid "
+        f"{count['hybrid']}/{n}, MuJoCo without update {count['mujoco-raw']}/{n}, with "
+        f"update {count['mujoco-update']}/{n}"
     )
     print("T = worst settling of the designed-surface error (s), P = last step's duration (s)")
     print(f"MuJoCo's touchdown: {args.touchdown}")
