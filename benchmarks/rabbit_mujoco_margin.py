@@ -151,11 +151,10 @@ def main(argv=None) -> int:
         cols = " | ".join(f"{_fmt(r, args.steps):<22}" for r in row)
         print(f"{g:>5} {f:6.0f} {tc * 1e3:6.1f} {e:5.2f} | {cols}")
     n = len(cells)
-    print(
-        f"walked {args.steps}/{args.steps} (of the columns run: {', '.join(runs)}): hybrid "
-        f"{count['hybrid']}/{n}, MuJoCo without update {count['mujoco-raw']}/{n}, with "
-        f"update {count['mujoco-update']}/{n}"
-    )
+    names = {"hybrid": "hybrid", "mujoco-raw": "MuJoCo without update", "mujoco-update":
+             "MuJoCo with update"}  # fmt: skip
+    walked = ", ".join(f"{names[m]} {count[m]}/{n}" for m in count if m in runs)
+    print(f"walked {args.steps}/{args.steps}: {walked}")
     print("T = worst settling of the designed-surface error (s), P = last step's duration (s)")
     print(f"MuJoCo's touchdown: {args.touchdown}")
     for (m, p, f, tc, e), r in out.items():
