@@ -25,12 +25,14 @@ Poincaré map (:mod:`twistwalk.hzd.poincare`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from twistwalk.control._checks import nonnegative, positive
 from twistwalk.control.certificate import Certificate, certify
-from twistwalk.control.projection import ProjectionStatus
+from twistwalk.control.feasible import FeasibleSet
+from twistwalk.control.projection import ProjectionStatus, project_acceleration
 from twistwalk.control.tuning import TwistingGains, tune_twisting
 from twistwalk.control.twisting import (
     DISCRETISATIONS,
@@ -38,9 +40,12 @@ from twistwalk.control.twisting import (
     implicit_twisting_law,
     twisting_law,
 )
-from twistwalk.errors import ParameterError
-from twistwalk.hzd.feasible import PointFootLimits, project_outputs
+from twistwalk.errors import ModelError, ParameterError, ShapeError
+from twistwalk.hzd.feasible import ROW_NAMES, PointFootLimits, project_outputs
+from twistwalk.hzd.model import THETA_ROW
 from twistwalk.hzd.outputs import (
+    OUTPUT_TERMS_SLICES,
+    CompiledOutputs,
     LandingCorrection,
     VirtualConstraints,
     decoupling,
@@ -145,14 +150,24 @@ class OutputController:
         The outputs.
     settings : RabbitControlSettings
         Gains, law, period and limits.
+    fast : bool
+        Evaluate :meth:`control` through one compiled CasADi call (the outputs, the
+        pre-feedback and the point-foot rows, :class:`twistwalk.hzd.outputs.CompiledOutputs`)
+        and a scalar implicit law; False: :meth:`control_reference`, the numpy formulation
+        (the same formulas; ``tests/hzd/test_fast.py`` compares the two).
     """
 
     def __init__(
-        self, stance: StanceModel, constraints: VirtualConstraints, settings: RabbitControlSettings
+        self,
+        stance: StanceModel,
+        constraints: VirtualConstraints,
+        settings: RabbitControlSettings,
+        fast: bool = True,
     ) -> None:
         self.stance = stance
         self.constraints = constraints
         self.settings = settings
+        self.fast = bool(fast)
         #: The landing correction in force (None: the designed surface).
         self.correction: LandingCorrection | None = None
 
@@ -194,7 +209,84 @@ class OutputController:
         return twisting_law(y, dy, s.mu1, s.mu2)
 
     def control(self, q, v) -> ControlSample:
-        """Evaluate the controller at the measured stance state ``(q, v)``."""
+        """Evaluate the controller at the measured stance state ``(q, v)``.
+
+        Raises
+        ------
+        ShapeError
+            If ``q`` or ``v`` is not 5 finite numbers.
+        ModelError
+            If the decoupling matrix is singular.
+        """
+        if not self.fast:
+            return self.control_reference(q, v)
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        if q.shape != (5,) or v.shape != (5,):
+            raise ShapeError(f"stance state must be 5 + 5 finite numbers, got {q.shape}, {v.shape}")
+        hc = hc_rate = _ZERO4
+        c = _ZERO12
+        if self.correction is not None:
+            c0, c1, c2 = self.correction.offset(float(THETA_ROW @ q))
+            c = np.concatenate([c0, c1, c2])
+            hc, hc_rate = c0, c1 * float(THETA_ROW @ v)
+        r = self._compiled(q, v, c)
+        if not np.isfinite(r[-1]):
+            if not (np.isfinite(q).all() and np.isfinite(v).all()):
+                raise ShapeError("stance state must be 5 + 5 finite numbers")
+            raise ModelError(f"decoupling matrix singular at theta={float(THETA_ROW @ q):.4f} rad")
+        y, dy, s = r[_S["y"]], r[_S["dy"]], self.settings
+        if s.law == "implicit":
+            v_cmd, torque = r[_S["v_implicit"]], r[_S["torque_implicit"]]
+            reaction, violation = r[_S["reaction_implicit"]], r[_S["violation_implicit"]][0]
+        else:
+            v_cmd = self.law(y, dy)
+            torque, reaction, violation = self._maps(r, v_cmd)
+        status, v_app = ProjectionStatus.UNCHANGED, v_cmd
+        if s.limits is not None and violation > 0.0:
+            fset = FeasibleSet(r[_S["G"]].reshape(11, 4, order="F"), r[_S["h"]], ROW_NAMES, 3)
+            proj = project_acceleration(fset, v_cmd, s.limits.weights)
+            status, v_app = proj.status, proj.acceleration
+            torque, reaction, _ = self._maps(r, v_app)
+        return ControlSample(
+            torque_n_m=torque,
+            v_commanded=v_cmd,
+            v_applied=v_app,
+            y_rad=y,
+            dy_rad_s=dy,
+            theta_rad=float(r[_S["theta"]][0]),
+            theta_dot_rad_s=float(r[_S["theta_dot"]][0]),
+            phase=float(r[_S["phase"]][0]),
+            status=status,
+            reaction_n=reaction,
+            correction_rad=hc,
+            correction_rate_rad_s=hc_rate,
+        )
+
+    @staticmethod
+    def _maps(r, v):
+        """Torques, predicted reaction and largest row violation at ``v`` (numpy)."""
+        torque = r[_S["torque_gain"]].reshape(4, 4, order="F") @ v + r[_S["torque_offset"]]
+        reaction = r[_S["reaction_gain"]].reshape(2, 4, order="F") @ v + r[_S["reaction_offset"]]
+        G, h = r[_S["G"]].reshape(11, 4, order="F"), r[_S["h"]]
+        return torque, reaction, float(np.max(G @ v - h))
+
+    @cached_property
+    def _compiled(self) -> CompiledOutputs:
+        lim, s = self.settings.limits, self.settings
+        rows = (0.0, 0.0, 0.0) if lim is None else (
+            lim.friction_mu, lim.normal_force_min_n, lim.torque_limit_n_m,
+        )  # fmt: skip
+        h = float(s.period_s)
+        c = 0.5 * h * h if s.discretisation == "zoh" else h * h
+        return CompiledOutputs(self.stance, self.constraints, rows, (s.mu1, s.mu2, h, c))
+
+    def control_reference(self, q, v) -> ControlSample:
+        """Evaluate :meth:`control` in numpy, each term by its own function.
+
+        The stance terms, the outputs, the pre-feedback, the law and the projection: the
+        reference of the compiled path.
+        """
         terms = self.stance.terms(q, v)
         out = self.constraints.evaluate(q, v, self.correction)
         hc, hc_rate = np.zeros(4), np.zeros(4)
@@ -221,6 +313,13 @@ class OutputController:
             correction_rad=hc,
             correction_rate_rad_s=hc_rate,
         )
+
+
+_S = OUTPUT_TERMS_SLICES
+_ZERO4 = np.zeros(4)
+_ZERO4.flags.writeable = False
+_ZERO12 = np.zeros(12)
+_ZERO12.flags.writeable = False
 
 
 @dataclass(frozen=True)

@@ -15,14 +15,16 @@ torques, ``ddy = L_g u + L_f`` with the decoupling matrix ``L_g = H M^-1 B`` (4 
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from twistwalk.errors import ModelError, ParameterError
 from twistwalk.hzd.gait import phase_functions
 from twistwalk.hzd.model import GRAVITY_M_S2, INPUT_MATRIX, THETA_ROW
-from twistwalk.hzd.stance import StanceTerms
+from twistwalk.hzd.stance import StanceModel, StanceTerms, _Buffered
 
 _SELECT = np.hstack([np.zeros((4, 1)), np.eye(4)])
 
@@ -230,3 +232,141 @@ def decoupling(terms: StanceTerms, out: OutputState) -> Decoupling:
 def push_disturbance(terms: StanceTerms, out: OutputState, force_n) -> np.ndarray:
     """``w = H M^-1 J_hip^T F``: the hip force's share of ``ddy`` (rad/s^2)."""
     return out.H @ np.linalg.solve(terms.M, terms.J_hip.T @ np.asarray(force_n, dtype=float))
+
+
+#: Layout of :func:`output_terms_function`'s flat output: (name, size), in order. ``G`` and
+#: ``h`` are the point-foot rows of :func:`twistwalk.hzd.feasible.feasible_set`.
+OUTPUT_TERMS_LAYOUT = (
+    ("y", 4), ("dy", 4), ("theta", 1), ("theta_dot", 1), ("phase", 1),
+    ("torque_gain", 16), ("torque_offset", 4), ("reaction_gain", 8), ("reaction_offset", 2),
+    ("G", 44), ("h", 11),
+    ("v_implicit", 4), ("torque_implicit", 4), ("reaction_implicit", 2), ("violation_implicit", 1),
+    ("sum", 1),
+)  # fmt: skip
+
+
+def _layout_slices() -> dict[str, slice]:
+    out, k = {}, 0
+    for name, n in OUTPUT_TERMS_LAYOUT:
+        out[name] = slice(k, k + n)
+        k += n
+    return out
+
+
+#: Where each term lies in the flat output.
+OUTPUT_TERMS_SLICES: dict[str, slice] = _layout_slices()
+
+_COMPILED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def output_terms_function(stance: StanceModel, degree: int) -> ca.Function:
+    """Return one CasADi function of everything the controller needs at a sample.
+
+    ``(q, v, c, p) -> flat`` (:data:`OUTPUT_TERMS_LAYOUT`, matrices column-major): the
+    outputs (:meth:`VirtualConstraints.evaluate`), the pre-feedback's affine maps
+    (:func:`decoupling`), the point-foot rows (:func:`twistwalk.hzd.feasible.feasible_set`),
+    the implicit twisting law's command (:func:`implicit_law_symbolic`) with its torques,
+    its predicted reaction and its largest row violation ``max(G v - h)``, and the sum of
+    all (non-finite when anything is). ``c = (h_c, h_c', h_c'')`` (12) is the landing
+    correction at theta (zeros: none) and ``p = (alpha (4 (degree + 1), column-major),
+    theta+, theta- - theta+, mu, f_min, u_max, mu1, mu2, h, c_h)``. The formulas are the
+    numpy functions'; the solves differ from numpy's in rounding only.
+    """
+    nalpha = 4 * (int(degree) + 1)
+    q, v, c = ca.SX.sym("q", 5), ca.SX.sym("v", 5), ca.SX.sym("c", 12)
+    p = ca.SX.sym("p", nalpha + 9)
+    alpha = ca.reshape(p[:nalpha], 4, int(degree) + 1)
+    th_plus, d_th, mu, fmin, umax, mu1, mu2, h_s, c_h = (p[nalpha + i] for i in range(9))
+    row = ca.DM(THETA_ROW).T
+    theta, dtheta = row @ q, row @ v
+    phase = (theta - th_plus) / d_th
+    qd, sg, sgp = phase_functions(alpha, th_plus, d_th, phase)
+    qd, hd1, hd2 = qd[1:] + c[0:4], sg[1:] + c[4:8], sgp[1:] + c[8:12]
+    H = ca.DM(_SELECT) - hd1 @ row
+    M, h, _, _, J_com, dJv_com, _, _, _ = stance.function(q, v)
+    sol = ca.solve(M, ca.horzcat(ca.DM(INPUT_MATRIX), h))
+    Minv_B, Minv_h = sol[:, :4], sol[:, 4]
+    L_g = H @ Minv_B
+    L_f = -H @ Minv_h - hd2 * dtheta**2
+    T_gain = ca.solve(L_g, ca.DM.eye(4))
+    T_off = -T_gain @ L_f
+    m = stance.mass_kg
+    R_gain = m * J_com @ (Minv_B @ T_gain)
+    R_off = m * (J_com @ (Minv_B @ T_off - Minv_h) + dJv_com) + ca.DM([0.0, m * GRAVITY_M_S2])
+    G = ca.vertcat(
+        -R_gain[1, :], R_gain[0, :] - mu * R_gain[1, :], -R_gain[0, :] - mu * R_gain[1, :],
+        T_gain, -T_gain,
+    )  # fmt: skip
+    h_rows = ca.vertcat(
+        R_off[1] - fmin, -(R_off[0] - mu * R_off[1]), R_off[0] + mu * R_off[1],
+        umax - T_off, umax + T_off,
+    )  # fmt: skip
+    y, dy = q[1:] - qd, H @ v
+    v_law = implicit_law_symbolic(y, dy, mu1, mu2, h_s, c_h)
+    parts = [y, dy, theta, dtheta, phase, T_gain, T_off, R_gain, R_off, G, h_rows]
+    parts += [v_law, T_gain @ v_law + T_off, R_gain @ v_law + R_off, ca.mmax(G @ v_law - h_rows)]
+    flat = ca.vertcat(*[ca.vec(ca.densify(x)) for x in parts])
+    flat = ca.vertcat(flat, ca.sum1(flat))
+    return ca.Function(f"rabbit_output_terms_{int(degree)}", [q, v, c, p], [flat])
+
+
+def implicit_law_symbolic(e1, e2, mu1, mu2, h, c):
+    """Return the implicit twisting law's ``u`` (CasADi), elementwise.
+
+    :func:`twistwalk.control.twisting.implicit_twisting_step`'s enumeration
+    (``_resolvent_zero``) written with ``if_else``, operation for operation: ``c`` is
+    ``h^2`` (semi-implicit) or ``h^2 / 2`` (zoh). ``tests/hzd/test_fast.py`` checks it bit
+    for bit against :func:`twistwalk.control.twisting.implicit_twisting_law`, ties included.
+    """
+    p1 = -(e1 + h * e2) / c
+    p2 = -e2 / h
+    lo, hi = ca.fmin(p1, p2), ca.fmax(p1, p2)
+    s = mu1 + mu2
+    c_mid = ca.if_else(p1 <= p2, mu2 - mu1, mu1 - mu2)
+    left = s < lo
+    at_lo = ca.logic_and(ca.logic_not(left), lo + ca.if_else(p1 == p2, s, c_mid) >= 0.0)
+    rest = ca.logic_not(ca.logic_or(left, at_lo))
+    mid = ca.logic_and(rest, -c_mid < hi)
+    at_hi = ca.logic_and(ca.logic_and(rest, ca.logic_not(mid)), hi + s >= 0.0)
+    u = ca.if_else(at_hi, hi, -s)
+    u = ca.if_else(mid, -c_mid, u)
+    u = ca.if_else(at_lo, lo, u)
+    return ca.if_else(left, s, u)
+
+
+class CompiledOutputs:
+    """The compiled :func:`output_terms_function` of a gait's constraints and point-foot rows.
+
+    The function is JIT-compiled once per stance model and Bézier degree (any gait of that
+    degree reuses it); the gait and the limits are its parameters, set here once.
+
+    Parameters
+    ----------
+    stance : StanceModel
+        The robot (its ``jit`` flag decides the compilation).
+    constraints : VirtualConstraints
+        The outputs.
+    limits : tuple of float
+        ``(mu, f_min, u_max)`` of the point-foot rows (any values without a projection).
+    law : tuple of float
+        ``(mu1, mu2, h, c)`` of the implicit twisting law (see :func:`implicit_law_symbolic`).
+    """
+
+    def __init__(self, stance: StanceModel, constraints: VirtualConstraints, limits, law) -> None:
+        degree = constraints.alpha_rad.shape[1] - 1
+        per_stance = _COMPILED.setdefault(stance, {})
+        if degree not in per_stance:
+            per_stance[degree] = _Buffered(output_terms_function(stance, degree), stance._jit)
+        self._fn = per_stance[degree]
+        self._params = np.concatenate(
+            [
+                constraints.alpha_rad.reshape(-1, order="F"),
+                [constraints.theta_plus_rad, constraints.delta_theta_rad],
+                np.asarray(limits, dtype=float),
+                np.asarray(law, dtype=float),
+            ]
+        )
+
+    def __call__(self, q, v, correction) -> np.ndarray:
+        """Return the flat terms at ``(q, v)`` with the correction terms ``c`` (12)."""
+        return self._fn(q, v, correction, self._params)

@@ -32,7 +32,7 @@ from twistwalk.errors import ParameterError, ShapeError
 from twistwalk.hzd.control import OutputController
 from twistwalk.hzd.impact import PointImpact, impact_pinocchio
 from twistwalk.hzd.model import RabbitModel
-from twistwalk.hzd.stance import StanceModel
+from twistwalk.hzd.stance import StanceModel, rk4_reference
 
 
 @dataclass(frozen=True)
@@ -196,7 +196,19 @@ class WalkResult:
 
 
 class _Fall(Exception):
-    """Raised inside a step when the robot falls (message: the reason)."""
+    """Raised inside a step when the robot falls (message: the reason; ``t_s``: when)."""
+
+    def __init__(self, reason: str, t_s: float) -> None:
+        super().__init__(reason)
+        self.t_s = t_s
+
+
+class _TouchedDown(Exception):  # noqa: N818 (an event, not an error)
+    """Raised inside a step at the touchdown: its time and state."""
+
+    def __init__(self, t: float, x: np.ndarray) -> None:
+        super().__init__("touchdown")
+        self.t, self.x = t, x
 
 
 class HybridEngine:
@@ -212,6 +224,12 @@ class HybridEngine:
         The controller; its period must be a whole multiple of ``settings.dt_s``.
     settings : EngineSettings
         Step size and fall thresholds.
+    fast : bool
+        Integrate a control period in one compiled call
+        (:meth:`twistwalk.hzd.stance.StanceModel.period`: the same RK4 steps, bit for bit)
+        whenever no push edge falls inside it; False: the numpy reference, one RK4 step
+        and one forward call at a time (``tests/hzd/test_fast.py`` compares the two).
+        The controller's own ``fast`` flag is separate.
     """
 
     def __init__(
@@ -220,8 +238,10 @@ class HybridEngine:
         stance: StanceModel,
         controller: OutputController,
         settings: EngineSettings | None = None,
+        fast: bool = True,
     ) -> None:
         self.model, self.stance, self.controller = model, stance, controller
+        self.fast = bool(fast)
         self.settings = EngineSettings() if settings is None else settings
         ratio = controller.settings.period_s / self.settings.dt_s
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -230,15 +250,14 @@ class HybridEngine:
                 f"of dt_s={self.settings.dt_s} s"
             )
         self.substeps = int(round(ratio))
+        n = self.substeps
+        self._no_push = (np.zeros(2 * n), np.zeros(2 * n + 2), np.full(n, self.settings.dt_s))
 
     # ------------------------------------------------------------------ integration
     def _rk4(self, x, u, f, dt):
-        fw = self.stance.forward
-        k1 = fw(x, u, f)[:10]
-        k2 = fw(x + 0.5 * dt * k1, u, f)[:10]
-        k3 = fw(x + 0.5 * dt * k2, u, f)[:10]
-        k4 = fw(x + dt * k3, u, f)[:10]
-        return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if self.fast:
+            return self.stance.rk4(x, u, f, dt)[:10]
+        return rk4_reference(self.stance.forward, x, u, f, dt)
 
     def _advance(self, x, u, t, dt, push):
         """RK4 from ``t`` over ``dt``, split at the push's edges."""
@@ -251,23 +270,56 @@ class HybridEngine:
             s = e
         return x
 
-    def _check(self, x, u, t, push, t0) -> np.ndarray:
-        """Evaluate the state after a step; raise :class:`_Fall` on a fall; return forward."""
-        f = np.zeros(2) if push is None else push.force(t)
-        out = self.stance.forward(x, u, f)
+    def _period_inputs(self, t, push):
+        """``(F_int, F_check, dt)`` of the compiled period from ``t`` (flat), or None.
+
+        None when a push edge falls strictly inside one of the period's RK4 steps (that
+        period takes the split steps of :meth:`_advance`). The times accumulate ``t + dt``
+        as the step-by-step loop does, and with a push each step's length is
+        ``(t + dt) - t`` as :meth:`_advance` takes it, so the forces and the lengths are
+        the ones that loop would use.
+        """
+        n = self.substeps
+        if push is None:
+            return self._no_push
+        dt, (a, b) = self.settings.dt_s, (push.start_s, push.end_s)
+        fx, fz = (float(f) for f in push.force_n)
+        f_int, f_chk, steps = np.zeros(2 * n), np.zeros(2 * n + 2), np.zeros(n)
+        if a <= t < b:
+            f_chk[0:2] = fx, fz
+        for k in range(n):
+            t_next = t + dt
+            if t < a < t_next or t < b < t_next:
+                return None
+            if a <= 0.5 * (t + t_next) < b:
+                f_int[2 * k : 2 * k + 2] = fx, fz
+            if a <= t_next < b:
+                f_chk[2 * k + 2 : 2 * k + 4] = fx, fz
+            steps[k] = t_next - t
+            t = t_next
+        return f_int, f_chk, steps
+
+    def _fall_check(self, out, x, t, t0) -> None:
+        """Raise :class:`_Fall` if the state ``x`` at ``t`` (forward terms ``out``) is a fall."""
         fx, fz = out[10], out[11]
         st = self.settings
         hip_z = out[17]
         if fz < 0.0:
-            raise _Fall(f"stance foot lifts off at t={t:.4f} s (F_z={fz:.2f} N)")
+            raise _Fall(f"stance foot lifts off at t={t:.4f} s (F_z={fz:.2f} N)", t)
         if abs(fx) > st.friction_mu * fz:
-            raise _Fall(f"stance foot slips at t={t:.4f} s (|F_x/F_z|={abs(fx / fz):.3f})")
+            raise _Fall(f"stance foot slips at t={t:.4f} s (|F_x/F_z|={abs(fx / fz):.3f})", t)
         if hip_z < st.hip_height_min_m:
-            raise _Fall(f"hip at {hip_z:.3f} m < {st.hip_height_min_m} m at t={t:.4f} s")
+            raise _Fall(f"hip at {hip_z:.3f} m < {st.hip_height_min_m} m at t={t:.4f} s", t)
         if abs(x[0]) > st.pitch_max_rad:
-            raise _Fall(f"torso pitch {x[0]:.3f} rad beyond {st.pitch_max_rad} at t={t:.4f} s")
+            raise _Fall(f"torso pitch {x[0]:.3f} rad beyond {st.pitch_max_rad} at t={t:.4f} s", t)
         if t - t0 > st.step_time_max_s:
-            raise _Fall(f"step did not end within {st.step_time_max_s} s (t={t:.4f} s)")
+            raise _Fall(f"step did not end within {st.step_time_max_s} s (t={t:.4f} s)", t)
+
+    def _check(self, x, u, t, push, t0) -> np.ndarray:
+        """Evaluate the state after a step; raise :class:`_Fall` on a fall; return forward."""
+        f = np.zeros(2) if push is None else push.force(t)
+        out = self.stance.forward(x, u, f)
+        self._fall_check(out, x, t, t0)
         return out
 
     def _touchdown(self, x, u, t, dt, push) -> tuple[float, np.ndarray]:
@@ -293,12 +345,18 @@ class HybridEngine:
         if x.shape != (10,) or not np.all(np.isfinite(x)):
             raise ShapeError(f"x0 must be 10 finite numbers, got shape {x.shape}")
         rec = {k: [] for k in ("t", "x", "y", "dy", "u", "F", "st")}
-        t, dt, reason, impact, x_next = float(t0), self.settings.dt_s, "", None, None
+        t, reason, impact, x_next = float(t0), "", None, None
         try:
             while True:
                 c = self.controller.control(x[:5], x[5:])
                 u = c.torque_n_m
-                out = self._check(x, u, t, push, t0)
+                forces = self._period_inputs(t, push) if self.fast else None
+                if forces is None:
+                    out = self._check(x, u, t, push, t0)
+                else:
+                    res = self._period(x, u, *forces)
+                    out = res[:18]
+                    self._fall_check(out, x, t, t0)
                 for key, val in (
                     ("t", t),
                     ("x", x),
@@ -309,33 +367,63 @@ class HybridEngine:
                     ("st", int(c.status)),
                 ):
                     rec[key].append(val)
-                for _ in range(self.substeps):
-                    x_new = self._advance(x, u, t, dt, push)
-                    z_old, nxt = out[13], self.stance.forward(x_new, u, np.zeros(2))
-                    if nxt[13] < 0.0 <= z_old and nxt[15] < 0.0:
-                        if nxt[12] < self.settings.touchdown_min_x_m:
-                            raise _Fall(f"swing foot strikes the ground at x={nxt[12]:.3f} m")
-                        t, x = self._touchdown(x, u, t, dt, push)
-                        impact, x_next = self._impact(x)
-                        raise StopIteration
-                    x, t = x_new, t + dt
-                    out = self._check(x, u, t, push, t0)
-        except StopIteration:
-            pass
+                if forces is None:
+                    x, t = self._substeps(x, u, t, push, t0, out)
+                else:
+                    x, t = self._compiled_substeps(x, u, t, push, t0, out, res)
+        except _TouchedDown as td:
+            t = td.t
+            try:
+                impact, x_next = self._impact(td.x, t)
+            except _Fall as fall:
+                reason = str(fall)
         except _Fall as fall:
-            reason = str(fall)
+            reason, t = str(fall), fall.t_s
         log = StepLog.from_record(rec, t0, stance_x_m, t, impact, impact is not None)
         return log, x_next, reason
 
-    def _impact(self, x) -> tuple[PointImpact, np.ndarray]:
+    @property
+    def _period(self):
+        return self.stance.period(self.substeps)
+
+    def _substeps(self, x, u, t, push, t0, out):
+        """Take the period's RK4 steps one at a time (the reference; periods with a push edge)."""
+        dt = self.settings.dt_s
+        for _ in range(self.substeps):
+            x_new = self._advance(x, u, t, dt, push)
+            z_old, nxt = out[13], self.stance.forward(x_new, u, np.zeros(2))
+            self._detect_touchdown(x, u, t, push, z_old, nxt)
+            x, t = x_new, t + dt
+            out = self._check(x, u, t, push, t0)
+        return x, t
+
+    def _compiled_substeps(self, x, u, t, push, t0, out, res):
+        """Run the same loop over the compiled period's states and forward terms."""
+        dt = self.settings.dt_s
+        for k in range(self.substeps):
+            x_new, nxt = res[18 + 28 * k : 28 + 28 * k], res[28 + 28 * k : 46 + 28 * k]
+            # the swing foot's terms (12, 13, 15) do not depend on the force
+            self._detect_touchdown(x, u, t, push, out[13], nxt)
+            x, t, out = x_new, t + dt, nxt
+            self._fall_check(out, x, t, t0)
+        return x.copy(), t
+
+    def _detect_touchdown(self, x, u, t, push, z_old, nxt) -> None:
+        """Raise :class:`_TouchedDown` if the swing foot crosses the ground in this RK4 step."""
+        if nxt[13] < 0.0 <= z_old and nxt[15] < 0.0:
+            if nxt[12] < self.settings.touchdown_min_x_m:
+                raise _Fall(f"swing foot strikes the ground at x={nxt[12]:.3f} m", t)
+            raise _TouchedDown(*self._touchdown(x, u, t, self.settings.dt_s, push))
+
+    def _impact(self, x, t) -> tuple[PointImpact, np.ndarray]:
         imp = impact_pinocchio(self.model, x[:5], x[5:])
         mu = self.settings.friction_mu
         if imp.impulse_n_s[1] <= 0.0:
-            raise _Fall(f"impact impulse pulls the ground (F_z={imp.impulse_n_s[1]:.3f} N s)")
+            raise _Fall(f"impact impulse pulls the ground (F_z={imp.impulse_n_s[1]:.3f} N s)", t)
         if imp.friction_ratio > mu:
-            raise _Fall(f"impact impulse outside the friction cone ({imp.friction_ratio:.3f})")
+            raise _Fall(f"impact impulse outside the friction cone ({imp.friction_ratio:.3f})", t)
         if imp.old_stance_foot_velocity_m_s[1] < 0.0:
-            raise _Fall("old stance foot pushed into the ground by the impact")
+            raise _Fall("old stance foot pushed into the ground by the impact", t)
         return imp, np.concatenate([imp.q_plus, imp.v_plus])
 
     # ------------------------------------------------------------------ a walk

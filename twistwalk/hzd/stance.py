@@ -80,7 +80,8 @@ class _Buffered:
     """A CasADi function of vector inputs and one vector output, called through its buffer.
 
     ``Function.buffer()`` skips CasADi's argument conversion: with a JIT-compiled function
-    a call costs about a microsecond instead of tens.
+    a call costs about a microsecond instead of tens. The function may be an SX or an MX
+    one (an MX function calling SX functions is generated with each of them once).
     """
 
     def __init__(self, fn: ca.Function, jit: bool) -> None:
@@ -98,7 +99,8 @@ class _Buffered:
                 "jit_options": {"flags": ["-O2"], "directory": tmp + os.sep},
             }
             try:
-                fn = ca.Function(fn.name(), fn.sx_in(), fn.call(fn.sx_in()), opts)
+                sym = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+                fn = ca.Function(fn.name(), sym, fn.call(sym), opts)
                 self.jit = True
             except RuntimeError:  # no working C compiler: keep the virtual machine
                 pass
@@ -133,12 +135,16 @@ class StanceModel:
         self.model = model
         self.mass_kg = model.mass_kg
         self._jit = bool(jit)
+        self._periods: dict[int, _Buffered] = {}
 
     @cached_property
     def function(self) -> ca.Function:
         """``(q, v) -> (M, h, J_hip, dJv_hip, J_com, dJv_com, p_swing, v_swing, p_hip)``."""
         q, v = ca.SX.sym("q", 5), ca.SX.sym("v", 5)
-        M, Cv, G, p_sw, J_sw, com, J_com, p_hip = self.model.stance(q, v)
+        M, _, G, p_sw, J_sw, com, J_com, p_hip = self.model.stance(q, v)
+        # C(q, v) v = (dM/dq v) v - 1/2 d(v^T M v)/dq, with the directional derivative
+        # instead of the model's full Jacobian of M v: the same terms, half the operations
+        Cv = ca.jtimes(M @ v, q, v) - 0.5 * ca.gradient(v.T @ M @ v, q)
         J_hip = ca.jacobian(p_hip, q)
         out = [
             M,
@@ -160,14 +166,71 @@ class StanceModel:
         return _Buffered(ca.Function("rabbit_terms_flat", [q, v], [flat]), self._jit)
 
     @cached_property
-    def _forward(self) -> _Buffered:
+    def forward_function(self) -> ca.Function:
+        """``(x, u, F_push) -> (dx/dt, F_ground, p_swing, v_swing, p_hip)`` (18), not compiled."""
         x, u, f = ca.SX.sym("x", 10), ca.SX.sym("u", 4), ca.SX.sym("f", 2)
         q, v = x[:5], x[5:]
         M, h, J_hip, _, J_com, dJv_com, p_sw, v_sw, p_hip = self.function(q, v)
         a = ca.solve(M, ca.DM(INPUT_MATRIX) @ u - h + J_hip.T @ f)
         reaction = self.mass_kg * (J_com @ a + dJv_com + ca.DM([0.0, GRAVITY_M_S2])) - f
         flat = ca.densify(ca.vertcat(v, a, reaction, p_sw, v_sw, p_hip))
-        return _Buffered(ca.Function("rabbit_forward", [x, u, f], [flat]), self._jit)
+        return ca.Function("rabbit_forward", [x, u, f], [flat])
+
+    @cached_property
+    def _forward(self) -> _Buffered:
+        return _Buffered(self.forward_function, self._jit)
+
+    @cached_property
+    def _rk4_function(self) -> ca.Function:
+        """``(x, u, F_push, dt) -> (x_next, forward(x_next, u, F_push))``: one RK4 step.
+
+        The arithmetic of :func:`rk4_reference` (the same operations in the same order).
+        """
+        fw = self.forward_function
+        x, u, f, dt = ca.MX.sym("x", 10), ca.MX.sym("u", 4), ca.MX.sym("f", 2), ca.MX.sym("dt")
+        k1 = fw(x, u, f)[:10]
+        k2 = fw(x + (0.5 * dt) * k1, u, f)[:10]
+        k3 = fw(x + (0.5 * dt) * k2, u, f)[:10]
+        k4 = fw(x + dt * k3, u, f)[:10]
+        x_next = x + (dt / 6.0) * (((k1 + 2 * k2) + 2 * k3) + k4)
+        out = ca.vertcat(x_next, fw(x_next, u, f))
+        return ca.Function("rabbit_rk4", [x, u, f, dt], [out])
+
+    @cached_property
+    def _rk4(self) -> _Buffered:
+        return _Buffered(self._rk4_function, self._jit)
+
+    def rk4(self, x, torque_n_m, push_n, dt_s: float) -> np.ndarray:
+        """One classical RK4 step of ``dt_s`` with the torques and the hip force held.
+
+        Returns ``(x_next (10), forward(x_next, u, F_push) (18))``, one compiled call; no
+        checks (the simulator's inner loop).
+        """
+        return self._rk4(x, torque_n_m, push_n, dt_s)
+
+    def period(self, substeps: int) -> _Buffered:
+        """Return the compiled control period: ``substeps`` RK4 steps in one call (cached).
+
+        Inputs ``(x, u, F_int, F_check, dt)``: ``F_int`` (2 x substeps, column-major) the hip
+        force held over each RK4 step, ``F_check`` (2 x (substeps + 1)) the force at the
+        period's start and at each step's end, where the forward terms are evaluated, ``dt``
+        (substeps) the length of each RK4 step.
+        Output: ``forward(x, u, F_check[:, 0])`` (18), then per step ``k`` the state after it
+        (10) and ``forward(x_k, u, F_check[:, k])`` (18).
+        """
+        n = int(substeps)
+        cache = self._periods
+        if n not in cache:
+            rk4, fw = self._rk4_function, self.forward_function
+            x, u, dt = ca.MX.sym("x", 10), ca.MX.sym("u", 4), ca.MX.sym("dt", n)
+            f_int, f_chk = ca.MX.sym("f_int", 2, n), ca.MX.sym("f_check", 2, n + 1)
+            outs, xk = [fw(x, u, f_chk[:, 0])], x
+            for k in range(n):
+                xk = rk4(xk, u, f_int[:, k], dt[k])[:10]
+                outs += [xk, fw(xk, u, f_chk[:, k + 1])]
+            fn = ca.Function(f"rabbit_period_{n}", [x, u, f_int, f_chk, dt], [ca.vertcat(*outs)])
+            cache[n] = _Buffered(fn, self._jit)
+        return cache[n]
 
     def forward(self, x, torque_n_m, push_n) -> np.ndarray:
         """``(dx/dt (10), F_ground (2), p_swing (2), v_swing (2), p_hip (2))`` at ``x = (q, v)``.
@@ -208,3 +271,12 @@ class StanceModel:
         for name in ("J_hip", "J_com"):
             blocks[name] = blocks[name].reshape(2, 5, order="F")
         return StanceTerms(M=M, mass_kg=self.mass_kg, **blocks)
+
+
+def rk4_reference(forward, x, torque_n_m, push_n, dt_s: float) -> np.ndarray:
+    """One classical RK4 step in numpy over ``forward`` (the Python reference of :meth:`rk4`)."""
+    k1 = forward(x, torque_n_m, push_n)[:10]
+    k2 = forward(x + 0.5 * dt_s * k1, torque_n_m, push_n)[:10]
+    k3 = forward(x + 0.5 * dt_s * k2, torque_n_m, push_n)[:10]
+    k4 = forward(x + dt_s * k3, torque_n_m, push_n)[:10]
+    return x + dt_s / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
