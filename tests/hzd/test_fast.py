@@ -50,11 +50,15 @@ def _law_cases(rng):
     return e1, e2
 
 
+@pytest.mark.parametrize("h", [1e-3, 2.0**-10])  # 2^-10: the ties p1 == p2 (e1 = 0) are exact
 @pytest.mark.parametrize("discretisation", ["semi-implicit", "zoh"])
-def test_symbolic_implicit_law_bit_for_bit(discretisation):
+def test_symbolic_implicit_law_bit_for_bit(discretisation, h):
     e1, e2 = _law_cases(np.random.default_rng(0))
-    h, mu1, mu2 = 1e-3, 28.28, 57.12
+    mu1, mu2 = 28.28, 57.12
     c = 0.5 * h * h if discretisation == "zoh" else h * h
+    if h == 2.0**-10:  # and lo + c_mid = 0 exactly: p1 = mu1 - mu2 with p2 = -0
+        e1[:5], e2[:5] = (mu2 - mu1) * c, 0.0
+        assert np.all(-(e1[:5] + h * e2[:5]) / c == mu1 - mu2)
     a, b = ca.SX.sym("a", e1.size), ca.SX.sym("b", e1.size)
     fn = ca.Function("law", [a, b], [implicit_law_symbolic(a, b, mu1, mu2, h, c)])
     u = np.array(fn(e1, e2)).ravel()
