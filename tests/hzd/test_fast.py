@@ -122,14 +122,12 @@ def test_compiled_controller_matches_the_reference(stance, constraints, gait, tu
         assert ProjectionStatus.INFEASIBLE in statuses
 
 
-def test_compiled_rk4_and_period_are_the_reference_steps_bit_for_bit(stance):
+def test_compiled_period_takes_the_reference_steps_bit_for_bit(stance):
     rng = np.random.default_rng(2)
     x = np.r_[0.1, 0.2, 0.3, -0.2, 0.4, rng.normal(size=5)]
     u, n = rng.normal(0, 20, 4), 3
     f_int, f_chk = rng.normal(0, 30, (2, n)), rng.normal(0, 30, (2, n + 1))
     dt = np.array([2.5e-4, 2.5e-4 + 1e-19, 1e-4])
-    assert np.array_equal(stance.rk4(x, u, f_int[:, 0], dt[0])[:10],
-                          rk4_reference(stance.forward, x, u, f_int[:, 0], dt[0]))  # fmt: skip
     res = stance.period(n)(x, u, f_int.ravel(order="F"), f_chk.ravel(order="F"), dt)
     assert np.array_equal(res[:18], stance.forward(x, u, f_chk[:, 0]))
     for k in range(n):

@@ -228,7 +228,8 @@ class HybridEngine:
         Integrate a control period in one compiled call
         (:meth:`twistwalk.hzd.stance.StanceModel.period`: the same RK4 steps, bit for bit)
         whenever no push edge falls inside it; False: the numpy reference, one RK4 step
-        and one forward call at a time (``tests/hzd/test_fast.py`` compares the two).
+        and one forward call at a time (``tests/hzd/test_fast.py`` compares the two). The
+        touchdown's search and the periods with a push edge take the reference's steps.
         The controller's own ``fast`` flag is separate.
     """
 
@@ -255,8 +256,8 @@ class HybridEngine:
 
     # ------------------------------------------------------------------ integration
     def _rk4(self, x, u, f, dt):
-        if self.fast:
-            return self.stance.rk4(x, u, f, dt)[:10]
+        # the compiled period's RK4 step is this one bit for bit: the touchdown's search and
+        # the periods split at a push edge take it in numpy over the compiled forward
         return rk4_reference(self.stance.forward, x, u, f, dt)
 
     def _advance(self, x, u, t, dt, push):

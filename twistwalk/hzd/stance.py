@@ -15,6 +15,7 @@ both against Pinocchio's floating dynamics.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import tempfile
@@ -76,6 +77,34 @@ class StanceTerms:
         return f
 
 
+#: JIT-compiled functions of this process, by name and expression graph (a new
+#: StanceModel of the same robot reuses them; each _Buffered keeps its own buffers).
+_JIT_FUNCTIONS: dict[str, ca.Function] = {}
+
+
+def _jit_compiled(fn: ca.Function) -> ca.Function | None:
+    """Return ``fn`` JIT-compiled with gcc (cached per process), or None without a compiler."""
+    key = fn.name() + ":" + hashlib.sha256(fn.serialize().encode()).hexdigest()
+    if key not in _JIT_FUNCTIONS:
+        # the generated C and the shared object go to one temporary directory per user
+        # (CasADi's default is the working directory); CasADi gives its files unique
+        # names and removes them when the function is destroyed
+        tmp = os.path.join(tempfile.gettempdir(), f"twistwalk_jit_{os.getuid()}")
+        os.makedirs(tmp, mode=0o700, exist_ok=True)
+        opts = {
+            "jit": True,
+            "compiler": "shell",
+            "jit_name": fn.name(),
+            "jit_options": {"flags": ["-O2"], "directory": tmp + os.sep},
+        }
+        try:
+            sym = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+            _JIT_FUNCTIONS[key] = ca.Function(fn.name(), sym, fn.call(sym), opts)
+        except RuntimeError:  # no working C compiler: keep the virtual machine
+            return None
+    return _JIT_FUNCTIONS[key]
+
+
 class _Buffered:
     """A CasADi function of vector inputs and one vector output, called through its buffer.
 
@@ -87,23 +116,9 @@ class _Buffered:
     def __init__(self, fn: ca.Function, jit: bool) -> None:
         self.jit = False
         if jit and shutil.which("gcc") is not None:
-            # the generated C and the shared object go to one temporary directory per user
-            # (CasADi's default is the working directory); CasADi gives its files unique
-            # names and removes them when the function is destroyed
-            tmp = os.path.join(tempfile.gettempdir(), f"twistwalk_jit_{os.getuid()}")
-            os.makedirs(tmp, mode=0o700, exist_ok=True)
-            opts = {
-                "jit": True,
-                "compiler": "shell",
-                "jit_name": fn.name(),
-                "jit_options": {"flags": ["-O2"], "directory": tmp + os.sep},
-            }
-            try:
-                sym = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
-                fn = ca.Function(fn.name(), sym, fn.call(sym), opts)
-                self.jit = True
-            except RuntimeError:  # no working C compiler: keep the virtual machine
-                pass
+            compiled = _jit_compiled(fn)
+            if compiled is not None:
+                fn, self.jit = compiled, True
         self.fn = fn
         self.args = [np.zeros(fn.numel_in(i)) for i in range(fn.n_in())]
         self.out = np.zeros(fn.numel_out(0))
@@ -184,7 +199,8 @@ class StanceModel:
     def _rk4_function(self) -> ca.Function:
         """``(x, u, F_push, dt) -> (x_next, forward(x_next, u, F_push))``: one RK4 step.
 
-        The arithmetic of :func:`rk4_reference` (the same operations in the same order).
+        The arithmetic of :func:`rk4_reference` (the same operations in the same order),
+        for :meth:`period` (not compiled alone).
         """
         fw = self.forward_function
         x, u, f, dt = ca.MX.sym("x", 10), ca.MX.sym("u", 4), ca.MX.sym("f", 2), ca.MX.sym("dt")
@@ -195,18 +211,6 @@ class StanceModel:
         x_next = x + (dt / 6.0) * (((k1 + 2 * k2) + 2 * k3) + k4)
         out = ca.vertcat(x_next, fw(x_next, u, f))
         return ca.Function("rabbit_rk4", [x, u, f, dt], [out])
-
-    @cached_property
-    def _rk4(self) -> _Buffered:
-        return _Buffered(self._rk4_function, self._jit)
-
-    def rk4(self, x, torque_n_m, push_n, dt_s: float) -> np.ndarray:
-        """One classical RK4 step of ``dt_s`` with the torques and the hip force held.
-
-        Returns ``(x_next (10), forward(x_next, u, F_push) (18))``, one compiled call; no
-        checks (the simulator's inner loop).
-        """
-        return self._rk4(x, torque_n_m, push_n, dt_s)
 
     def period(self, substeps: int) -> _Buffered:
         """Return the compiled control period: ``substeps`` RK4 steps in one call (cached).
