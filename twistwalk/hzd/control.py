@@ -180,18 +180,23 @@ class OutputController:
         """
         if not 0.0 < float(blend_phase) <= 1.0:
             raise ParameterError(f"blend_phase={blend_phase} must be in (0, 1]")
-        out = self.constraints.evaluate(q, v)
-        if not out.theta_dot_rad_s > 0.0:
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        th, th_dot = float(THETA_ROW @ q), float(THETA_ROW @ v)
+        if not th_dot > 0.0:
             raise ParameterError(
-                f"theta_dot={out.theta_dot_rad_s:.4g} rad/s at the landing: the phase must "
+                f"theta_dot={th_dot:.4g} rad/s at the landing: the phase must "
                 "advance for the constraints to be updated"
             )
-        th = out.theta_rad
+        if self.fast:  # measured as control() measures, so that y = 0 there exactly alike
+            if q.shape != (5,) or v.shape != (5,):
+                raise ShapeError(f"stance state must be 5 + 5 numbers, got {q.shape}, {v.shape}")
+            r = self._compiled(q, v, _ZERO12)
+            y, dy = r[_S["y"]], r[_S["dy"]]
+        else:
+            out = self.constraints.evaluate(q, v)
+            y, dy = out.y_rad, out.dy_rad_s
         self.correction = LandingCorrection(
-            out.y_rad,
-            out.dy_rad_s / out.theta_dot_rad_s,
-            th,
-            th + float(blend_phase) * self.constraints.delta_theta_rad,
+            y, dy / th_dot, th, th + float(blend_phase) * self.constraints.delta_theta_rad
         )
         return self.correction
 
