@@ -14,8 +14,9 @@ h = 1 ms, dt = 0.25 ms), ``--steps`` steps, timed ``--repeats`` times in turn:
   ``engine - mj_step`` is what the Python loop and the controller cost.
 
 Printed: the best of each (ms per walking step, us per control sample), the ratios, the
-machine's load before and after. Both paths must walk alike (same verdict and step count),
-else the exit code is 1.
+controller alone (``control()`` over the hybrid walk's sampled states, compiled and
+reference), the machine's load before and after. Both paths must walk alike (same
+verdict and step count), else the exit code is 1.
 
 Run: python benchmarks/bench_rabbit.py [--gait gait.npz] [--steps 3] [--repeats 3]
      [--no-mujoco]   (without --gait the default gait is designed first, about 40 s)
@@ -89,6 +90,16 @@ def bare_mj_steps(engine, x0, walk) -> float:
     return time.perf_counter() - t0
 
 
+def controller_per_call_s(ctl, walk) -> float:
+    """Seconds per :meth:`OutputController.control` call over the walk's sampled states."""
+    xs = np.vstack([s.x for s in walk.steps])
+    ctl.clear_correction()
+    t0 = time.perf_counter()
+    for x in xs:
+        ctl.control(x[:5], x[5:])
+    return (time.perf_counter() - t0) / len(xs)
+
+
 def line(name: str, wall_s: float, walk) -> str:
     steps = max(walk.completed_steps, 1)
     samples = sum(len(s.t_s) for s in walk.steps)
@@ -134,6 +145,16 @@ def main() -> int:
         print(line(name, wall, walk))
     h, hr = best["hybrid, compiled"], best["hybrid, reference"]
     print(f"hybrid engine: compiled {hr[0] / h[0]:.1f}x faster than the reference per step")
+    calls = [
+        [controller_per_call_s(e.controller, h[1]) for e in (fast, ref)]
+        for _ in range(max(1, args.repeats))
+    ]
+    c_fast, c_ref = np.min(calls, axis=0)
+    print(
+        f"controller alone (control(), the hybrid walk's {sum(len(s.t_s) for s in h[1].steps)} "
+        f"states): compiled {1e6 * c_fast:.1f} us/call, reference {1e6 * c_ref:.1f} us/call "
+        f"({c_ref / c_fast:.1f}x)"
+    )
     agree = (h[1].completed_steps, h[1].fell) == (hr[1].completed_steps, hr[1].fell)
     if mj is not None:
         m, mr = best["mujoco, compiled controller"], best["mujoco, reference controller"]
