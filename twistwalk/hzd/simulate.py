@@ -5,7 +5,9 @@ point foot that neither lifts nor slips; both are checked at every step instead 
 modelled), integrated by classical RK4 at a fixed step ``dt``; the controller is sampled
 every control period ``h`` (a multiple of ``dt``) and its torques are held in between
 (zero-order hold). A hip push (:class:`HipPush`) enters as ``J_hip^T F``; an RK4 step that
-straddles one of its edges is split there.
+straddles one of its edges is split there. A control period's RK4 steps are one compiled
+call (:meth:`twistwalk.hzd.stance.StanceModel.period`, the same steps bit for bit as the
+numpy ones, which ``HybridEngine(fast=False)`` takes one at a time).
 
 Touchdown: the swing foot's height crossing zero downward ahead of the stance foot, located
 in time inside the RK4 step by Brent's method on the sub-step length (to 1e-13 s). Then

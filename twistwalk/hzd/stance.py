@@ -10,7 +10,13 @@ One compiled CasADi function of ``(q_s, v_s)`` (built from
 
 and the ground reaction on the stance foot follows from Newton's law for the whole robot,
 ``F_ground = m (J_com a + dJ_com v) + m g e_z - F_push``; ``tests/hzd/test_control.py`` checks
-both against Pinocchio's floating dynamics.
+both against Pinocchio's floating dynamics. ``C v`` is taken as the directional derivative
+``(dM/dq v) v - 1/2 d(v^T M v)/dq`` of the model's ``M`` (half the operations of the model's
+full Jacobian of ``M v``; the same terms to rounding).
+
+:meth:`StanceModel.period` integrates a whole control period (the RK4 steps and the forward
+terms after each) in one compiled call, the operations of :func:`rk4_reference` bit for bit.
+JIT-compiled functions are kept per process (:func:`_jit_compiled`).
 """
 
 from __future__ import annotations
