@@ -211,3 +211,22 @@ def test_mujoco_engine_with_the_compiled_controller_walks_the_reference_walk(gai
     )
     assert a.completed_steps == 2 and not a.fell
     _assert_same_walk(a, b, rtol=1e-8)
+
+
+def test_compiled_functions_are_not_loaded_from_a_directory_open_to_others(tmp_path, monkeypatch):
+    from twistwalk.hzd import stance as stance_module
+
+    if stance_module.shutil.which("gcc") is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setattr(stance_module.tempfile, "gettempdir", lambda: str(tmp_path))
+    monkeypatch.setattr(stance_module, "_JIT_FUNCTIONS", {})
+    own = tmp_path / f"twistwalk_jit_{stance_module.os.getuid()}"
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("twistwalk_test_double", [x], [2 * x])
+    buf = stance_module._Buffered(fn, jit=True)
+    assert buf.jit and own.is_dir() and list(own.glob("twistwalk_test_double_*.so"))
+    assert np.array_equal(buf(np.array([1.5, -2.0])), [3.0, -4.0])
+    own.chmod(0o777)  # writable by others: nothing is loaded from it, the VM is kept
+    monkeypatch.setattr(stance_module, "_JIT_FUNCTIONS", {})
+    buf = stance_module._Buffered(fn, jit=True)
+    assert not buf.jit and np.array_equal(buf(np.array([1.5, -2.0])), [3.0, -4.0])

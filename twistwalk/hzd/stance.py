@@ -16,7 +16,7 @@ full Jacobian of ``M v``; the same terms to rounding).
 
 :meth:`StanceModel.period` integrates a whole control period (the RK4 steps and the forward
 terms after each) in one compiled call, the operations of :func:`rk4_reference` bit for bit.
-JIT-compiled functions are kept per process (:func:`_jit_compiled`).
+Compiled functions are kept per user on disk and per process (:func:`_jit_compiled`).
 """
 
 from __future__ import annotations
@@ -24,6 +24,8 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import stat
+import subprocess
 import tempfile
 from dataclasses import dataclass
 from functools import cached_property
@@ -83,31 +85,62 @@ class StanceTerms:
         return f
 
 
-#: JIT-compiled functions of this process, by name and expression graph (a new
-#: StanceModel of the same robot reuses them; each _Buffered keeps its own buffers).
+#: Compiled functions of this process, by name and expression graph (a new StanceModel of
+#: the same robot reuses them; each _Buffered keeps its own buffers).
 _JIT_FUNCTIONS: dict[str, ca.Function] = {}
+#: gcc's flags for the compiled functions.
+_CFLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def _cache_dir() -> str | None:
+    """Return the user's directory of compiled functions (mode 0700); None if not safe."""
+    path = os.path.join(tempfile.gettempdir(), f"twistwalk_jit_{os.getuid()}")
+    os.makedirs(path, mode=0o700, exist_ok=True)
+    st = os.lstat(path)
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o077:
+        return None  # not ours, or open to others: do not load shared objects from it
+    return path
+
+
+def _compile(fn: ca.Function, key: str, directory: str) -> str:
+    """Generate ``fn``'s C code and compile it to a shared object; return the object's path."""
+    so = os.path.join(directory, f"{fn.name()}_{key[:24]}.so")
+    if not os.path.exists(so):
+        tag = f"{fn.name()}_{key[:24]}_{os.getpid()}"
+        gen = ca.CodeGenerator(f"{tag}.c", {"with_header": False})
+        gen.add(fn)
+        gen.generate(directory + os.sep)
+        c_file, tmp_so = os.path.join(directory, f"{tag}.c"), os.path.join(directory, f"{tag}.so")
+        try:
+            subprocess.run(["gcc", *_CFLAGS, c_file, "-o", tmp_so, "-lm"], check=True,
+                           capture_output=True)  # fmt: skip
+            os.replace(tmp_so, so)  # atomic: a concurrent process sees all or nothing
+        finally:
+            for f in (c_file, tmp_so):
+                if os.path.exists(f):
+                    os.remove(f)
+    return so
 
 
 def _jit_compiled(fn: ca.Function) -> ca.Function | None:
-    """Return ``fn`` JIT-compiled with gcc (cached per process), or None without a compiler."""
-    key = fn.name() + ":" + hashlib.sha256(fn.serialize().encode()).hexdigest()
+    """Return ``fn`` compiled with gcc, or None without a working compiler.
+
+    The shared object is kept in :func:`_cache_dir` under the hash of the function's
+    expression graph, CasADi's version and the flags, so a later process loads it instead
+    of compiling again (about a second per function); within a process the loaded
+    function is reused. The code is CasADi's code generation, the same as its JIT's.
+    """
+    raw = fn.serialize() + ca.__version__ + " ".join(_CFLAGS)
+    key = fn.name() + ":" + hashlib.sha256(raw.encode()).hexdigest()
     if key not in _JIT_FUNCTIONS:
-        # the generated C and the shared object go to one temporary directory per user
-        # (CasADi's default is the working directory); CasADi gives its files unique
-        # names and removes them when the function is destroyed
-        tmp = os.path.join(tempfile.gettempdir(), f"twistwalk_jit_{os.getuid()}")
-        os.makedirs(tmp, mode=0o700, exist_ok=True)
-        opts = {
-            "jit": True,
-            "compiler": "shell",
-            "jit_name": fn.name(),
-            "jit_options": {"flags": ["-O2"], "directory": tmp + os.sep},
-        }
-        try:
-            sym = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
-            _JIT_FUNCTIONS[key] = ca.Function(fn.name(), sym, fn.call(sym), opts)
-        except RuntimeError:  # no working C compiler: keep the virtual machine
+        directory = _cache_dir()
+        if directory is None:
             return None
+        try:
+            so = _compile(fn, key.split(":")[1], directory)
+            _JIT_FUNCTIONS[key] = ca.external(fn.name(), so)
+        except (RuntimeError, OSError, subprocess.CalledProcessError):
+            return None  # no working C compiler: keep the virtual machine
     return _JIT_FUNCTIONS[key]
 
 
@@ -148,8 +181,9 @@ class StanceModel:
     model : RabbitModel
         The robot.
     jit : bool
-        JIT-compile the functions with the system's C compiler (``gcc``) when there is one
-        (about 1 s once per process; calls then cost about a microsecond).
+        Compile the functions with the system's C compiler (``gcc``) when there is one
+        (about 1 s per function, once: the shared objects are kept per user in the
+        temporary directory; calls then cost about a microsecond).
     """
 
     def __init__(self, model: RabbitModel, jit: bool = True) -> None:
