@@ -10,13 +10,22 @@ One compiled CasADi function of ``(q_s, v_s)`` (built from
 
 and the ground reaction on the stance foot follows from Newton's law for the whole robot,
 ``F_ground = m (J_com a + dJ_com v) + m g e_z - F_push``; ``tests/hzd/test_control.py`` checks
-both against Pinocchio's floating dynamics.
+both against Pinocchio's floating dynamics. ``C v`` is taken as the directional derivative
+``(dM/dq v) v - 1/2 d(v^T M v)/dq`` of the model's ``M`` (half the operations of the model's
+full Jacobian of ``M v``; the same terms to rounding).
+
+:meth:`StanceModel.period` integrates a whole control period (the RK4 steps and the forward
+terms after each) in one compiled call, the operations of :func:`rk4_reference` bit for bit.
+Compiled functions are kept per user on disk and per process (:func:`_jit_compiled`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
+import stat
+import subprocess
 import tempfile
 from dataclasses import dataclass
 from functools import cached_property
@@ -76,32 +85,79 @@ class StanceTerms:
         return f
 
 
+#: Compiled functions of this process, by name and expression graph (a new StanceModel of
+#: the same robot reuses them; each _Buffered keeps its own buffers).
+_JIT_FUNCTIONS: dict[str, ca.Function] = {}
+#: gcc's flags for the compiled functions.
+_CFLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def _cache_dir() -> str | None:
+    """Return the user's directory of compiled functions (mode 0700); None if not safe."""
+    path = os.path.join(tempfile.gettempdir(), f"twistwalk_jit_{os.getuid()}")
+    os.makedirs(path, mode=0o700, exist_ok=True)
+    st = os.lstat(path)
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o077:
+        return None  # not ours, or open to others: do not load shared objects from it
+    return path
+
+
+def _compile(fn: ca.Function, key: str, directory: str) -> str:
+    """Generate ``fn``'s C code and compile it to a shared object; return the object's path."""
+    so = os.path.join(directory, f"{fn.name()}_{key[:24]}.so")
+    if not os.path.exists(so):
+        tag = f"{fn.name()}_{key[:24]}_{os.getpid()}"
+        gen = ca.CodeGenerator(f"{tag}.c", {"with_header": False})
+        gen.add(fn)
+        gen.generate(directory + os.sep)
+        c_file, tmp_so = os.path.join(directory, f"{tag}.c"), os.path.join(directory, f"{tag}.so")
+        try:
+            subprocess.run(["gcc", *_CFLAGS, c_file, "-o", tmp_so, "-lm"], check=True,
+                           capture_output=True)  # fmt: skip
+            os.replace(tmp_so, so)  # atomic: a concurrent process sees all or nothing
+        finally:
+            for f in (c_file, tmp_so):
+                if os.path.exists(f):
+                    os.remove(f)
+    return so
+
+
+def _jit_compiled(fn: ca.Function) -> ca.Function | None:
+    """Return ``fn`` compiled with gcc, or None without a working compiler.
+
+    The shared object is kept in :func:`_cache_dir` under the hash of the function's
+    expression graph, CasADi's version and the flags, so a later process loads it instead
+    of compiling again (about a second per function); within a process the loaded
+    function is reused. The code is CasADi's code generation, the same as its JIT's.
+    """
+    raw = fn.serialize() + ca.__version__ + " ".join(_CFLAGS)
+    key = fn.name() + ":" + hashlib.sha256(raw.encode()).hexdigest()
+    if key not in _JIT_FUNCTIONS:
+        directory = _cache_dir()
+        if directory is None:
+            return None
+        try:
+            so = _compile(fn, key.split(":")[1], directory)
+            _JIT_FUNCTIONS[key] = ca.external(fn.name(), so)
+        except (RuntimeError, OSError, subprocess.CalledProcessError):
+            return None  # no working C compiler: keep the virtual machine
+    return _JIT_FUNCTIONS[key]
+
+
 class _Buffered:
     """A CasADi function of vector inputs and one vector output, called through its buffer.
 
     ``Function.buffer()`` skips CasADi's argument conversion: with a JIT-compiled function
-    a call costs about a microsecond instead of tens.
+    a call costs about a microsecond instead of tens. The function may be an SX or an MX
+    one (an MX function calling SX functions is generated with each of them once).
     """
 
     def __init__(self, fn: ca.Function, jit: bool) -> None:
         self.jit = False
         if jit and shutil.which("gcc") is not None:
-            # the generated C and the shared object go to one temporary directory per user
-            # (CasADi's default is the working directory); CasADi gives its files unique
-            # names and removes them when the function is destroyed
-            tmp = os.path.join(tempfile.gettempdir(), f"twistwalk_jit_{os.getuid()}")
-            os.makedirs(tmp, mode=0o700, exist_ok=True)
-            opts = {
-                "jit": True,
-                "compiler": "shell",
-                "jit_name": fn.name(),
-                "jit_options": {"flags": ["-O2"], "directory": tmp + os.sep},
-            }
-            try:
-                fn = ca.Function(fn.name(), fn.sx_in(), fn.call(fn.sx_in()), opts)
-                self.jit = True
-            except RuntimeError:  # no working C compiler: keep the virtual machine
-                pass
+            compiled = _jit_compiled(fn)
+            if compiled is not None:
+                fn, self.jit = compiled, True
         self.fn = fn
         self.args = [np.zeros(fn.numel_in(i)) for i in range(fn.n_in())]
         self.out = np.zeros(fn.numel_out(0))
@@ -125,20 +181,25 @@ class StanceModel:
     model : RabbitModel
         The robot.
     jit : bool
-        JIT-compile the functions with the system's C compiler (``gcc``) when there is one
-        (about 1 s once per process; calls then cost about a microsecond).
+        Compile the functions with the system's C compiler (``gcc``) when there is one
+        (about 1 s per function, once: the shared objects are kept per user in the
+        temporary directory; calls then cost about a microsecond).
     """
 
     def __init__(self, model: RabbitModel, jit: bool = True) -> None:
         self.model = model
         self.mass_kg = model.mass_kg
         self._jit = bool(jit)
+        self._periods: dict[int, _Buffered] = {}
 
     @cached_property
     def function(self) -> ca.Function:
         """``(q, v) -> (M, h, J_hip, dJv_hip, J_com, dJv_com, p_swing, v_swing, p_hip)``."""
         q, v = ca.SX.sym("q", 5), ca.SX.sym("v", 5)
-        M, Cv, G, p_sw, J_sw, com, J_com, p_hip = self.model.stance(q, v)
+        M, _, G, p_sw, J_sw, com, J_com, p_hip = self.model.stance(q, v)
+        # C(q, v) v = (dM/dq v) v - 1/2 d(v^T M v)/dq, with the directional derivative
+        # instead of the model's full Jacobian of M v: the same terms, half the operations
+        Cv = ca.jtimes(M @ v, q, v) - 0.5 * ca.gradient(v.T @ M @ v, q)
         J_hip = ca.jacobian(p_hip, q)
         out = [
             M,
@@ -160,14 +221,60 @@ class StanceModel:
         return _Buffered(ca.Function("rabbit_terms_flat", [q, v], [flat]), self._jit)
 
     @cached_property
-    def _forward(self) -> _Buffered:
+    def forward_function(self) -> ca.Function:
+        """``(x, u, F_push) -> (dx/dt, F_ground, p_swing, v_swing, p_hip)`` (18), not compiled."""
         x, u, f = ca.SX.sym("x", 10), ca.SX.sym("u", 4), ca.SX.sym("f", 2)
         q, v = x[:5], x[5:]
         M, h, J_hip, _, J_com, dJv_com, p_sw, v_sw, p_hip = self.function(q, v)
         a = ca.solve(M, ca.DM(INPUT_MATRIX) @ u - h + J_hip.T @ f)
         reaction = self.mass_kg * (J_com @ a + dJv_com + ca.DM([0.0, GRAVITY_M_S2])) - f
         flat = ca.densify(ca.vertcat(v, a, reaction, p_sw, v_sw, p_hip))
-        return _Buffered(ca.Function("rabbit_forward", [x, u, f], [flat]), self._jit)
+        return ca.Function("rabbit_forward", [x, u, f], [flat])
+
+    @cached_property
+    def _forward(self) -> _Buffered:
+        return _Buffered(self.forward_function, self._jit)
+
+    @cached_property
+    def _rk4_function(self) -> ca.Function:
+        """``(x, u, F_push, dt) -> (x_next, forward(x_next, u, F_push))``: one RK4 step.
+
+        The arithmetic of :func:`rk4_reference` (the same operations in the same order),
+        for :meth:`period` (not compiled alone).
+        """
+        fw = self.forward_function
+        x, u, f, dt = ca.MX.sym("x", 10), ca.MX.sym("u", 4), ca.MX.sym("f", 2), ca.MX.sym("dt")
+        k1 = fw(x, u, f)[:10]
+        k2 = fw(x + (0.5 * dt) * k1, u, f)[:10]
+        k3 = fw(x + (0.5 * dt) * k2, u, f)[:10]
+        k4 = fw(x + dt * k3, u, f)[:10]
+        x_next = x + (dt / 6.0) * (((k1 + 2 * k2) + 2 * k3) + k4)
+        out = ca.vertcat(x_next, fw(x_next, u, f))
+        return ca.Function("rabbit_rk4", [x, u, f, dt], [out])
+
+    def period(self, substeps: int) -> _Buffered:
+        """Return the compiled control period: ``substeps`` RK4 steps in one call (cached).
+
+        Inputs ``(x, u, F_int, F_check, dt)``: ``F_int`` (2 x substeps, column-major) the hip
+        force held over each RK4 step, ``F_check`` (2 x (substeps + 1)) the force at the
+        period's start and at each step's end, where the forward terms are evaluated, ``dt``
+        (substeps) the length of each RK4 step.
+        Output: ``forward(x, u, F_check[:, 0])`` (18), then per step ``k`` the state after it
+        (10) and ``forward(x_k, u, F_check[:, k])`` (18).
+        """
+        n = int(substeps)
+        cache = self._periods
+        if n not in cache:
+            rk4, fw = self._rk4_function, self.forward_function
+            x, u, dt = ca.MX.sym("x", 10), ca.MX.sym("u", 4), ca.MX.sym("dt", n)
+            f_int, f_chk = ca.MX.sym("f_int", 2, n), ca.MX.sym("f_check", 2, n + 1)
+            outs, xk = [fw(x, u, f_chk[:, 0])], x
+            for k in range(n):
+                xk = rk4(xk, u, f_int[:, k], dt[k])[:10]
+                outs += [xk, fw(xk, u, f_chk[:, k + 1])]
+            fn = ca.Function(f"rabbit_period_{n}", [x, u, f_int, f_chk, dt], [ca.vertcat(*outs)])
+            cache[n] = _Buffered(fn, self._jit)
+        return cache[n]
 
     def forward(self, x, torque_n_m, push_n) -> np.ndarray:
         """``(dx/dt (10), F_ground (2), p_swing (2), v_swing (2), p_hip (2))`` at ``x = (q, v)``.
@@ -208,3 +315,12 @@ class StanceModel:
         for name in ("J_hip", "J_com"):
             blocks[name] = blocks[name].reshape(2, 5, order="F")
         return StanceTerms(M=M, mass_kg=self.mass_kg, **blocks)
+
+
+def rk4_reference(forward, x, torque_n_m, push_n, dt_s: float) -> np.ndarray:
+    """One classical RK4 step in numpy over ``forward`` (the Python reference of :meth:`rk4`)."""
+    k1 = forward(x, torque_n_m, push_n)[:10]
+    k2 = forward(x + 0.5 * dt_s * k1, torque_n_m, push_n)[:10]
+    k3 = forward(x + 0.5 * dt_s * k2, torque_n_m, push_n)[:10]
+    k4 = forward(x + dt_s * k3, torque_n_m, push_n)[:10]
+    return x + dt_s / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
