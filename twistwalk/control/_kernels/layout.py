@@ -2,6 +2,12 @@
 
 NamedTuples of numpy arrays and scalars (as the simulator's
 :mod:`twistwalk.sim._kernels.layout`), built by :mod:`twistwalk.control.compiled`.
+
+:func:`borrowed` gives a kernel its records without reference counting: numba
+counts the references of every array of a record that a (non-inlined) call
+receives, with an atomic increment and decrement of its owner each (measured:
+some 0.9 us a call for the controller's two records, about sixty arrays); arrays
+without an owner are not counted.
 """
 
 from __future__ import annotations
@@ -10,8 +16,11 @@ from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
-__all__ = ["Col", "CtlModel", "CtlState", "Flag", "N_COLS", "PlanarChain"]
+__all__ = ["Col", "CtlModel", "CtlState", "Flag", "N_COLS", "PlanarChain", "borrowed"]
 
 
 class PlanarChain(NamedTuple):
@@ -154,3 +163,33 @@ class CtlState(NamedTuple):
     scratch: np.ndarray
     qp_a: np.ndarray
     qp_work: np.ndarray
+
+
+def _borrow(context, builder, ty, val):  # noqa: ANN001, ANN202 (numba's code generation)
+    if isinstance(ty, types.Array):
+        ary = context.make_array(ty)(context, builder, value=val)
+        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+        ary.parent = cgutils.get_null_value(ary.parent.type)
+        return ary._getvalue()
+    if isinstance(ty, types.BaseTuple):
+        for i, member in enumerate(ty.types):
+            item = _borrow(context, builder, member, builder.extract_value(val, i))
+            val = builder.insert_value(val, item, i)
+    return val
+
+
+@intrinsic
+def borrowed(typingctx, record):  # noqa: ANN001, ANN201 (a numba intrinsic)
+    """``record`` (an array, or a tuple / NamedTuple of them and scalars, nested) unowned.
+
+    Its arrays are views of the same memory without an owner (as ``numba.carray``'s), so
+    numba counts no references to them or to their views (module docstring). Only for
+    records whose memory outlives the kernel that borrows them (its arguments): such a
+    view must not be returned or stored beyond the kernel's call.
+    """
+    del typingctx
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        return _borrow(context, builder, signature.args[0], args[0])
+
+    return record(record), codegen

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from twistwalk.control._kernels.layout import CtlModel, CtlState, PlanarChain
+from twistwalk.control._kernels.layout import CtlModel, CtlState, PlanarChain, borrowed
 from twistwalk.control._kernels.walking import controller_call, controller_finish
 
 __all__ = [
@@ -224,10 +224,10 @@ def controller_call_packed(
     v9: np.ndarray, active: np.ndarray, corner_index: np.ndarray, has_contact: bool,
     log: np.ndarray, k: int,
 ) -> int:  # fmt: skip
-    """:func:`~.walking.controller_call` on the packed records."""
-    return controller_call(
-        _model(mf, mi), _state(sf, flags), t, q9, v9, active, corner_index, has_contact, log, k
-    )
+    """:func:`~.walking.controller_call` on the packed records (unowned: layout.borrowed)."""
+    cm = _model(borrowed(mf), borrowed(mi))
+    st = _state(borrowed(sf), borrowed(flags))
+    return controller_call(cm, st, t, q9, v9, active, corner_index, has_contact, log, k)
 
 
 @njit(cache=True)
@@ -235,5 +235,6 @@ def controller_finish_packed(
     mf: np.ndarray, mi: np.ndarray, sf: np.ndarray, flags: np.ndarray, u: np.ndarray,
     changed: bool, status: int, log: np.ndarray, k: int,
 ) -> None:  # fmt: skip
-    """:func:`~.walking.controller_finish` on the packed records."""
-    controller_finish(_model(mf, mi), _state(sf, flags), u, changed, status, log, k)
+    """:func:`~.walking.controller_finish` on the packed records (unowned: layout.borrowed)."""
+    cm = _model(borrowed(mf), borrowed(mi))
+    controller_finish(cm, _state(borrowed(sf), borrowed(flags)), u, changed, status, log, k)

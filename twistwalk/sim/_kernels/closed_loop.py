@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from twistwalk.control._kernels.dynamics import chain_dynamics, point_state
-from twistwalk.control._kernels.layout import Flag, PlanarChain
+from twistwalk.control._kernels.layout import Flag, PlanarChain, borrowed
 from twistwalk.control._kernels.packed import _model as _ctl_model
 from twistwalk.control._kernels.packed import _state as _ctl_state
 from twistwalk.control._kernels.walking import NEEDS_PROJECTION, controller_call
@@ -101,15 +101,17 @@ def external_force(
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _near_tip(
-    d: SimData, flags: np.ndarray, corner_index: np.ndarray, tip_rad: float
+    pos: np.ndarray, flags: np.ndarray, corner_index: np.ndarray, tip_rad: float
 ) -> bool:  # fmt: skip
-    """Whether the stance foot's pitch is near or past ``tip_rad`` outside a landing."""
+    """Whether the stance foot's pitch is near or past ``tip_rad`` outside a landing.
+
+    ``pos``: the contacts' positions (SimData.position).
+    """
     if tip_rad <= 0.0 or flags[_LANDING] != 0:
         return False
     s = flags[_STANCE]
     hi = corner_index[2 * s]
     ti = corner_index[2 * s + 1]
-    pos = d.position
     pitch = foot_pitch_from_corners(pos[hi, 0], pos[hi, 1], pos[ti, 0], pos[ti, 1])
     return abs(pitch) > tip_rad * (1.0 - TIP_MARGIN)
 
@@ -129,15 +131,20 @@ def closed_loop(
     (m,) bool scratch; ``tip_rad``: the stance-foot check's threshold (<= 0: off).
     ``k`` is the step the event is at (module docstring; ``k_end`` at EV_END).
     """
-    cm = _ctl_model(mf, mi)
-    st = _ctl_state(sf, flags)
+    # the records unowned: no reference counting at the calls (layout.borrowed)
+    model, d, trace, chain = borrowed(model), borrowed(d), borrowed(trace), borrowed(chain)
+    ext_w, ext_F, ext_rec = borrowed(ext_w), borrowed(ext_F), borrowed(ext_rec)
+    log, corner_index, active = borrowed(log), borrowed(corner_index), borrowed(active)
+    flags = borrowed(flags)
+    cm = _ctl_model(borrowed(mf), borrowed(mi))
+    st = _ctl_state(borrowed(sf), flags)
     h = model.dt_s
     work = d.dyn_work
     for k in range(k0, k_end):
         t = t0 + k * h
         mass_and_bias(chain, d.q, d.v, d.M, d.nle, work)
         status, code, _ = observe_state(model, d, trace, k)
-        if status != OK or code > 0 or _near_tip(d, flags, corner_index, tip_rad):
+        if status != OK or code > 0 or _near_tip(d.position, flags, corner_index, tip_rad):
             return k, EV_PYTHON, 0
         for i in range(active.shape[0]):
             active[i] = d.active[i] != 0
