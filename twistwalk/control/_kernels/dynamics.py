@@ -25,7 +25,14 @@ from numba import njit
 
 from twistwalk.control._kernels.layout import PlanarChain
 
-__all__ = ["chain_dynamics", "chain_frames", "com_x_state", "cos_sin", "point_state"]
+__all__ = [
+    "chain_dynamics",
+    "chain_frames",
+    "com_x_at_frames",
+    "com_x_state",
+    "cos_sin",
+    "point_state",
+]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -53,17 +60,18 @@ def chain_frames(chain: PlanarChain, q: np.ndarray, v: np.ndarray, f: np.ndarray
     pitch rate, the origin's velocity and its acceleration at ``qdd = 0``.
     """
     n = q.shape[0]
+    parents, kinds, placement = chain.parent, chain.kind, chain.placement_xz
     for j in range(n):
-        p = chain.parent[j]
+        p = parents[j]
         if p < 0:
             x = z = th = w = vx = vz = ax = az = 0.0
         else:
             x, z, th, w = f[_X, p], f[_Z, p], f[_TH, p], f[_W, p]
             vx, vz, ax, az = f[_VX, p], f[_VZ, p], f[_AX, p], f[_AZ, p]
         c, s = cos_sin(th)
-        tx = chain.placement_xz[j, 0]
-        tz = chain.placement_xz[j, 1]
-        kind = chain.kind[j]
+        tx = placement[j, 0]
+        tz = placement[j, 1]
+        kind = kinds[j]
         if kind == 0:
             tx += q[j]
         elif kind == 1:
@@ -89,12 +97,18 @@ def chain_frames(chain: PlanarChain, q: np.ndarray, v: np.ndarray, f: np.ndarray
 
 
 @njit(cache=True, error_model="numpy")
-def _jacobian_column(chain: PlanarChain, f: np.ndarray, k: int, px: float, pz: float):
-    """d(px, pz)/dq_k and d(pitch)/dq_k of a point moved by column ``k``."""
-    kind = chain.kind[k]
+def _jacobian_column(
+    kinds: np.ndarray, parents: np.ndarray, f: np.ndarray, k: int, px: float, pz: float
+):  # fmt: skip
+    """d(px, pz)/dq_k and d(pitch)/dq_k of a point moved by column ``k``.
+
+    ``kinds``, ``parents``: the chain's ``kind`` and ``parent`` (not the chain: a call
+    that receives a record converts each of its arrays).
+    """
+    kind = kinds[k]
     if kind == 2:
         return pz - f[_Z, k], f[_X, k] - px, 1.0
-    p = chain.parent[k]
+    p = parents[k]
     tp = f[_TH, p] if p >= 0 else 0.0
     c, s = cos_sin(tp)
     if kind == 0:
@@ -107,6 +121,7 @@ def point_state(
     chain: PlanarChain, f: np.ndarray, i: int, v: np.ndarray, J: np.ndarray, out: np.ndarray
 ) -> None:
     """Point ``i`` of the chain: ``out`` = (x, z, vx, vz, pitch); its Jacobian into ``J`` (2, n)."""
+    support, kinds, parents = chain.support, chain.kind, chain.parent
     col = chain.point_col[i]
     ox = chain.point_offset_xz[i, 0]
     oz = chain.point_offset_xz[i, 1]
@@ -118,11 +133,11 @@ def point_state(
     vx = 0.0
     vz = 0.0
     for k in range(v.shape[0]):
-        if chain.support[col, k] == 0:
+        if support[col, k] == 0:
             J[0, k] = 0.0
             J[1, k] = 0.0
             continue
-        jx, jz, _ = _jacobian_column(chain, f, k, px, pz)
+        jx, jz, _ = _jacobian_column(kinds, parents, f, k, px, pz)
         J[0, k] = jx
         J[1, k] = jz
         vx += jx * v[k]
@@ -131,13 +146,13 @@ def point_state(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _body_com(chain: PlanarChain, f: np.ndarray, b: int) -> tuple[float, float, float, float]:
+def _body_com(lever_xz: np.ndarray, f: np.ndarray, b: int) -> tuple[float, float, float, float]:
     """Lever of body ``b``'s centre of mass in the world ``(dx, dz)`` and its position."""
     th = f[_TH, b]
     c = math.cos(th)
     s = math.sin(th)
-    lx = chain.lever_xz[b, 0]
-    lz = chain.lever_xz[b, 1]
+    lx = lever_xz[b, 0]
+    lz = lever_xz[b, 1]
     dx = c * lx + s * lz
     dz = -s * lx + c * lz
     return dx, dz, f[_X, b] + dx, f[_Z, b] + dz
@@ -155,6 +170,8 @@ def chain_dynamics(
     """
     n = q.shape[0]
     chain_frames(chain, q, v, f)
+    kinds, parents, support = chain.kind, chain.parent, chain.support
+    masses, inertias, levers = chain.mass_kg, chain.inertia_yy, chain.lever_xz
     gx = chain.gravity_xz[0]
     gz = chain.gravity_xz[1]
     D[:, :] = 0.0
@@ -163,26 +180,26 @@ def chain_dynamics(
     mJ[:, :] = 0.0
     rho[:] = 0.0
     for b in range(n):
-        m = chain.mass_kg[b]
-        inertia = chain.inertia_yy[b]
+        m = masses[b]
+        inertia = inertias[b]
         if m == 0.0 and inertia == 0.0:
             continue
-        dx, dz, cx, cz = _body_com(chain, f, b)
+        dx, dz, cx, cz = _body_com(levers, f, b)
         w = f[_W, b]
         abx = f[_AX, b] - w * w * dx
         abz = f[_AZ, b] - w * w * dz
         for k in range(n):
-            if chain.support[b, k] == 0:
+            if support[b, k] == 0:
                 jac[0, k] = jac[1, k] = jac[2, k] = 0.0
             else:
-                jac[0, k], jac[1, k], jac[2, k] = _jacobian_column(chain, f, k, cx, cz)
+                jac[0, k], jac[1, k], jac[2, k] = _jacobian_column(kinds, parents, f, k, cx, cz)
         for k in range(n):
-            if chain.support[b, k] == 0:
+            if support[b, k] == 0:
                 continue
             # the upper triangle, on the supporting columns only (elsewhere jac is 0): the
             # same terms as the full product (they commute), mirrored below
             for l_ in range(k, n):
-                if chain.support[b, l_] != 0:
+                if support[b, l_] != 0:
                     D[k, l_] += m * (jac[0, k] * jac[0, l_] + jac[1, k] * jac[1, l_]) + (
                         inertia * jac[2, k] * jac[2, l_]
                     )
@@ -210,20 +227,28 @@ def com_x_state(
     ``m`` is the chain's mass; ``f`` (8, n) and ``jac`` (3, n) are scratch
     (:func:`twistwalk.control.feasible.com_x_state` is the Pinocchio twin).
     """
-    n = q.shape[0]
     chain_frames(chain, q, v, f)
+    return com_x_at_frames(chain, v, a, f)
+
+
+@njit(cache=True, error_model="numpy")
+def com_x_at_frames(chain: PlanarChain, v: np.ndarray, a: np.ndarray, f: np.ndarray):
+    """:func:`com_x_state` at the frames ``f`` of :func:`chain_frames` at ``(q, v)`` (given)."""
+    n = v.shape[0]
+    kinds, parents, support = chain.kind, chain.parent, chain.support
+    masses, levers = chain.mass_kg, chain.lever_xz
     mx = mvx = max_ = mass = 0.0
     for b in range(n):
-        m = chain.mass_kg[b]
+        m = masses[b]
         if m == 0.0:
             continue
-        dx, dz, cx, cz = _body_com(chain, f, b)
+        dx, dz, cx, cz = _body_com(levers, f, b)
         w = f[_W, b]
         vx = 0.0
         ax = f[_AX, b] - w * w * dx
         for k in range(n):
-            if chain.support[b, k] != 0:
-                jx, _, _ = _jacobian_column(chain, f, k, cx, cz)
+            if support[b, k] != 0:
+                jx, _, _ = _jacobian_column(kinds, parents, f, k, cx, cz)
                 vx += jx * v[k]
                 ax += jx * a[k]
         mass += m
