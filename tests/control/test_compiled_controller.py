@@ -292,3 +292,37 @@ def test_compiled_equals_python_with_the_balance_barrier(biped, reference, qp):
     # the failing case: the same inputs without the barrier give other torques
     plain = _controller(CompiledWalkingController, biped, reference, opts, tuning, qp=qp)
     assert float(np.max(np.abs(np.array(rec.torques) - _replay(plain, rec, frames)))) > 1.0
+
+
+def test_borrowed_records_are_views_of_the_same_memory():
+    """layout.borrowed: the same arrays (shape, strides, memory) in a nested record; scalars."""
+    from typing import NamedTuple
+
+    from numba import njit
+
+    from twistwalk.control._kernels.layout import PlanarChain, borrowed
+
+    class Rec(NamedTuple):
+        a: np.ndarray
+        b: np.ndarray
+        scale: float
+        chain: PlanarChain
+
+    @njit
+    def write_through(rec):
+        r = borrowed(rec)
+        for i in range(r.a.shape[0]):
+            r.a[i] = r.scale * i
+        r.b[1, 2] = -1.0
+        r.chain.parent[0] = 7
+        return r.b.shape, r.b.strides, r.chain.support.shape, r.scale
+
+    chain = planar_chain(load_biped().floating_model, ("torso",))
+    base = np.zeros((4, 6))
+    rec = Rec(a=np.zeros(5), b=base[:, ::2], scale=2.5, chain=chain)
+    shape, strides, support_shape, scale = write_through(rec)
+    assert shape == rec.b.shape and strides == rec.b.strides  # a strided view stays one
+    assert support_shape == chain.support.shape and scale == 2.5
+    np.testing.assert_array_equal(rec.a, 2.5 * np.arange(5))
+    assert base[1, 4] == -1.0 and np.count_nonzero(base) == 1
+    assert chain.parent[0] == 7
