@@ -437,7 +437,7 @@ def _project_and_finish(cm: CtlModel, st: CtlState, m: int, log: np.ndarray, k: 
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def controller_call(
     cm: CtlModel, st: CtlState, t: float, q9: np.ndarray, v9: np.ndarray, active: np.ndarray,
     corner_index: np.ndarray, has_contact: bool, log: np.ndarray, k: int,
