@@ -49,9 +49,11 @@ class _FigureFactory:
 
     @staticmethod
     def subplots(*args, **kwargs):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=kwargs.pop("figsize", None))
+        FigureCanvasAgg(fig)  # the canvas that savefig prints PNG with, attached at once
         return fig, fig.subplots(*args, **kwargs)
 
     @property
@@ -95,10 +97,35 @@ def _save(fig, path: str | Path | BinaryIO) -> Path | BinaryIO:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, format="png", dpi=110, bbox_inches="tight",  # legends sit outside
+    fig.savefig(path, format="png", dpi=SAVE_DPI, bbox_inches=_tight_bbox_in(fig),
                 pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})  # fmt: skip
     _plt().close(fig)
     return path
+
+
+#: Resolution of the PNG files (dots per inch).
+SAVE_DPI = 110
+
+
+def _tight_bbox_in(fig):
+    """Return the area that ``bbox_inches="tight"`` saves (inches; legends sit outside).
+
+    The same box as :meth:`matplotlib.figure.Figure.savefig` computes for "tight" (the
+    figure's tight box at the saving resolution, padded by ``savefig.pad_inches``),
+    without the extra draw that savefig makes first to find it: given the box, it
+    draws the figure once. The laid-out figure (``tight_layout``) holds everything the
+    box needs.
+    """
+    import matplotlib
+
+    dpi = fig.dpi
+    fig.set_dpi(SAVE_DPI)
+    try:
+        box = fig.get_tightbbox(fig.canvas.get_renderer())
+    finally:
+        fig.set_dpi(dpi)
+    pad = matplotlib.rcParams["savefig.pad_inches"]
+    return box.padded(pad, pad)
 
 
 def _legend_outside(ax, **kwargs) -> None:
