@@ -8,35 +8,58 @@ Figures are drawn on :class:`matplotlib.figure.Figure` objects without pyplot, s
 the global backend is left alone.
 
 Corner labels follow the paper (Figs. 2-4): P1 right toe, P2 right heel,
-P3 left toe, P4 left heel.
+P3 left toe, P4 left heel (:func:`paper_corners`). The names of joints and corners
+come from the robot's description (``robot=``, default the default robot's).
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
 
-from twistwalk.model.conventions import CONTACT_FRAMES, STANCE_JOINTS
+from twistwalk.viz.skeleton import skeleton_segments
 
-#: The paper's labels of the contact corners, keyed by frame name.
-PAPER_CORNER_LABELS = {
-    "right_toe": "P1 (right toe)",
-    "right_heel": "P2 (right heel)",
-    "left_toe": "P3 (left toe)",
-    "left_heel": "P4 (left heel)",
-}
-_CORNER_ORDER = ("right_toe", "right_heel", "left_toe", "left_heel")
-_CORNER_STYLE = {"right_toe": "-", "right_heel": "--", "left_toe": "-", "left_heel": "--"}
-_CORNER_COLOR = {
-    "right_toe": "tab:red",
-    "right_heel": "tab:red",
-    "left_toe": "tab:blue",
-    "left_heel": "tab:blue",
-}
+
+def _robot(robot):
+    """Return the robot drawn: ``robot`` (a description or declaration), or the default robot's."""
+    if robot is not None:
+        return robot
+    from twistwalk.robots import get_robot
+
+    return get_robot()
+
+
+@dataclass(frozen=True)
+class _Corner:
+    """One contact corner as the figures draw it (label, line style and colour)."""
+
+    frame: str
+    column: int  # in the robot's contact_frames order (the run's corner arrays)
+    label: str
+    style: str
+    color: str
+
+
+def paper_corners(robot=None) -> tuple[_Corner, ...]:
+    """Return the contact corners in the paper's order (Figs. 2-4), from the robot's description.
+
+    The right leg's first, toe before heel: P1 right toe, P2 right heel, P3 left toe,
+    P4 left heel for the flat-footed biped; solid lines for toes, dashed for heels,
+    red for the right leg, blue for the left.
+    """
+    robot = _robot(robot)
+    frames = robot.contact_frames
+    corners: list[_Corner] = []
+    for leg, color in zip(reversed(robot.legs), ("tab:red", "tab:blue"), strict=True):
+        for frame, style in zip(reversed(leg.contact_frames), ("-", "--"), strict=False):
+            label = f"P{len(corners) + 1} ({frame.replace('_', ' ')})"
+            corners.append(_Corner(frame, frames.index(frame), label, style, color))
+    return tuple(corners)
 
 
 class _FigureFactory:
@@ -133,30 +156,25 @@ def _legend_outside(ax, **kwargs) -> None:
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, **kwargs)
 
 
-def _corner_series(run: Mapping[str, np.ndarray], key: str, comp: int) -> dict[str, np.ndarray]:
+def _corner_series(
+    run: Mapping[str, np.ndarray], key: str, comp: int, corners: tuple[_Corner, ...]
+) -> dict[_Corner, np.ndarray]:
     arr = np.asarray(run[key])
-    return {name: arr[:, CONTACT_FRAMES.index(name), comp] for name in _CORNER_ORDER}
+    return {c: arr[:, c.column, comp] for c in corners}
 
 
-def _plot_corners(ax, t: np.ndarray, series: dict[str, np.ndarray], lw: float) -> None:
+def _plot_corners(ax, t: np.ndarray, series: dict[_Corner, np.ndarray], lw: float) -> None:
     """One line per corner, in the paper's order, colours and labels."""
-    for name, y in series.items():
-        ax.plot(
-            t,
-            y,
-            _CORNER_STYLE[name],
-            color=_CORNER_COLOR[name],
-            lw=lw,
-            label=PAPER_CORNER_LABELS[name],
-        )
+    for c, y in series.items():
+        ax.plot(t, y, c.style, color=c.color, lw=lw, label=c.label)
 
 
-def plot_feet_heights(run: Mapping[str, np.ndarray], path: str | Path) -> Path:
-    """Paper Fig. 2: heights of the four foot corners against time."""
+def plot_feet_heights(run: Mapping[str, np.ndarray], path: str | Path, robot=None) -> Path:
+    """Paper Fig. 2: heights of the foot corners against time."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(9, 3.6))
     t = np.asarray(run["time_s"])
-    _plot_corners(ax, t, _corner_series(run, "corner_position_m", 1), lw=1.1)
+    _plot_corners(ax, t, _corner_series(run, "corner_position_m", 1, paper_corners(robot)), lw=1.1)
     _impacts(ax, run)
     _push(ax, run)
     ax.set_xlabel("time (s)")
@@ -166,13 +184,14 @@ def plot_feet_heights(run: Mapping[str, np.ndarray], path: str | Path) -> Path:
     return _save(fig, path)
 
 
-def plot_feet_velocities(run: Mapping[str, np.ndarray], path: str | Path) -> Path:
+def plot_feet_velocities(run: Mapping[str, np.ndarray], path: str | Path, robot=None) -> Path:
     """Paper Figs. 3-4: horizontal (top) and vertical (bottom) velocities of the corners."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     t = np.asarray(run["time_s"])
+    corners = paper_corners(robot)
     for ax, comp, label in ((axes[0], 0, "horizontal"), (axes[1], 1, "vertical")):
-        _plot_corners(ax, t, _corner_series(run, "corner_velocity_m_s", comp), lw=1.0)
+        _plot_corners(ax, t, _corner_series(run, "corner_velocity_m_s", comp, corners), lw=1.0)
         _impacts(ax, run)
         _push(ax, run)
         ax.set_ylabel(f"{label} velocity (m/s)")
@@ -183,7 +202,10 @@ def plot_feet_velocities(run: Mapping[str, np.ndarray], path: str | Path) -> Pat
 
 
 def plot_phase_portraits(
-    run: Mapping[str, np.ndarray], path: str | Path, fall_time_s: float | None = None
+    run: Mapping[str, np.ndarray],
+    path: str | Path,
+    fall_time_s: float | None = None,
+    robot=None,
 ) -> Path:
     """Paper Figs. 5-7: q_i against q̇_i for the six stance coordinates, with the reference.
 
@@ -195,6 +217,7 @@ def plot_phase_portraits(
     q, v = np.asarray(run["q_stance"]), np.asarray(run["v_stance"])
     qd, vd = np.asarray(run["q_ref"]), np.asarray(run["v_ref"])
     step = np.asarray(run["step_index"])
+    names = _robot(robot).stance_coordinates
     for i, ax in enumerate(axes.ravel()):
         for k in np.unique(step):
             sel = step == k
@@ -208,7 +231,7 @@ def plot_phase_portraits(
         sel = step == step[-1]
         ax.plot(qd[sel, i], vd[sel, i], "--", color="k", lw=1.0, label="reference")
         _limits_from(ax, np.concatenate([q[:, i], qd[:, i]]), np.concatenate([v[:, i], vd[:, i]]))
-        ax.set_xlabel(f"$q_{i + 1}$ {STANCE_JOINTS[i]} (rad)")
+        ax.set_xlabel(f"$q_{i + 1}$ {names[i]} (rad)")
         ax.set_ylabel(f"$\\dot q_{i + 1}$ (rad/s)")
     axes[0, 0].legend(fontsize=8)
     note = "" if fall_time_s is None else f"; up to the fall detected at t = {fall_time_s:.3f} s"
@@ -236,12 +259,15 @@ def plot_stick_diagram(
     step: int | None = None,
     n_frames: int = 12,
     fall_time_s: float | None = None,
+    robot=None,
 ) -> Path:
     """Paper Fig. 8: stick figures of the biped through one step, coloured by time.
 
     ``step`` is numbered from 1 like every step number (default: the last
     step of the run, the one of the fall if it fell, ``fall_time_s``); a
-    colour bar gives the time of each figure.
+    colour bar gives the time of each figure. The segments are the robot's
+    (:func:`~twistwalk.viz.skeleton.skeleton_segments`): its first leg solid, the
+    other dashed.
     """
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
@@ -257,16 +283,13 @@ def plot_stick_diagram(
     pts = np.asarray(run["skeleton_m"])  # (n, n_points, 2)
     t = np.asarray(run["time_s"])
     norm = Normalize(float(t[idx[0]]), float(t[idx[-1]]) if idx.size > 1 else float(t[idx[0]]) + 1)
+    robot = _robot(robot)
+    segments = [(a, b, ("-", "--")[leg]) for a, b, leg in skeleton_segments(robot)]
     fig, ax = plt.subplots(figsize=(9, 4.5))
     for k in idx:
         c = plt.cm.viridis(norm(float(t[k])))
         p = pts[k]
-        # points (SKELETON_POINTS): 0 torso mark, 1 hip, 2 l knee, 3 l ankle, 4 l heel, 5 l toe,
-        # 6 r knee, 7 r ankle, 8 r heel, 9 r toe
-        for a, b, style in (
-            (0, 1, "-"), (1, 2, "-"), (2, 3, "-"), (3, 4, "-"), (4, 5, "-"), (5, 3, "-"),
-            (1, 6, "--"), (6, 7, "--"), (7, 8, "--"), (8, 9, "--"), (9, 7, "--"),
-        ):  # fmt: skip
+        for a, b, style in segments:
             ax.plot(p[[a, b], 0], p[[a, b], 1], style, color=c, lw=1.2)
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_aspect("equal")
@@ -275,7 +298,8 @@ def plot_stick_diagram(
     bar = fig.colorbar(ScalarMappable(norm=norm, cmap=plt.cm.viridis), ax=ax, shrink=0.8)
     bar.set_label("time (s)")
     fell = "" if fall_time_s is None else f", the step of the fall (t = {fall_time_s:.3f} s)"
-    ax.set_title(f"Stick diagram of step {number}{fell} (left leg solid, right leg dashed)")
+    solid, dashed = (leg.side for leg in robot.legs)
+    ax.set_title(f"Stick diagram of step {number}{fell} ({solid} leg solid, {dashed} leg dashed)")
     return _save(fig, path)
 
 
@@ -286,6 +310,7 @@ def plot_convergence_joint1(
     tol_q_rad: float = 1e-3,
     tol_v_rad_s: float = 1e-2,
     epsilon: float | None = None,
+    robot=None,
 ) -> Path:
     """Paper Fig. 9: |e1| and |e2| of joint 1 against the tolerances, settling instants marked.
 
@@ -323,18 +348,23 @@ def plot_convergence_joint1(
         ax.set_ylabel(unit)
         _legend_outside(ax, fontsize=7)
     axes[1].set_xlabel("time (s)")
-    axes[0].set_title("Joint 1 (stance ankle): errors against the tolerances (Fig. 9 analogue)")
+    joint1 = _robot(robot).stance_coordinates[0].replace("_", " ")
+    axes[0].set_title(f"Joint 1 ({joint1}): errors against the tolerances (Fig. 9 analogue)")
     return _save(fig, path)
 
 
 def plot_torques(
-    run: Mapping[str, np.ndarray], path: str | Path, torque_limit_Nm: np.ndarray | None = None
+    run: Mapping[str, np.ndarray],
+    path: str | Path,
+    torque_limit_Nm: np.ndarray | None = None,
+    robot=None,
 ) -> Path:
     """Joint torques (stance coordinates, as applied after saturation) against time."""
     plt = _plt()
     t = np.asarray(run["time_s"])
     tau = np.asarray(run["torque_stance_Nm"])
     fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+    names = _robot(robot).stance_coordinates
     for i, ax in enumerate(axes.T.ravel()):
         ax.plot(t, tau[:, i], lw=0.8)
         if torque_limit_Nm is not None:
@@ -343,7 +373,7 @@ def plot_torques(
         _impacts(ax, run)
         _push(ax, run)
         ax.set_ylabel(f"Γ{i + 1} (N m)")
-        ax.set_title(STANCE_JOINTS[i], fontsize=9)
+        ax.set_title(names[i], fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     fig.suptitle(
@@ -353,15 +383,16 @@ def plot_torques(
     return _save(fig, path)
 
 
-def plot_contact_forces(run: Mapping[str, np.ndarray], path: str | Path) -> Path:
+def plot_contact_forces(run: Mapping[str, np.ndarray], path: str | Path, robot=None) -> Path:
     """Plot normal (top) and tangential (bottom) contact forces per corner (impulse / h)."""
     plt = _plt()
     t = np.asarray(run["time_s"])
     dt = float(np.asarray(run["dt_s"]))
     imp = np.asarray(run["contact_impulse_Ns"])
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    corners = paper_corners(robot)
     for ax, comp, label in ((axes[0], 0, "normal"), (axes[1], 1, "tangential")):
-        forces = {n: imp[:, CONTACT_FRAMES.index(n), comp] / dt for n in _CORNER_ORDER}
+        forces = {c: imp[:, c.column, comp] / dt for c in corners}
         _plot_corners(ax, t, forces, lw=0.8)
         _impacts(ax, run)
         _push(ax, run)
