@@ -623,6 +623,16 @@ def _rules_warning(tuning: dict) -> str | None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    drawer = _figure_drawer(args)  # forked first: its workers warm up while this one works
+    try:
+        return _simulate_with(args, drawer)
+    finally:
+        if drawer is not None:
+            drawer.close()
+
+
+def _simulate_with(args: argparse.Namespace, drawer: object | None) -> int:
+    """Check the flags, tune, simulate and report, the figures drawn by ``drawer``."""
     from twistwalk.model import load_biped
     from twistwalk.pipeline import with_options
 
@@ -640,20 +650,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                                  dcm_barrier=other_cf and _barrier_wanted(args)))  # fmt: skip
     names = [_run_name(o) for o in runs]
     _check_simulate_work(args, options, reference, names)
-    drawer = _figure_drawer(args)  # forked now: its workers warm up while the runs simulate
-    try:
-        results = _simulate_runs(args, biped, reference, runs, names, drawer)
-        return _simulate_report(args, results, drawer)
-    finally:
-        if drawer is not None:
-            drawer.close()
+    results = _simulate_runs(args, biped, reference, runs, names, drawer)
+    return _simulate_report(args, results, drawer)
 
 
 def _figure_drawer(args: argparse.Namespace) -> object | None:
-    """Start the figures' worker processes before the runs (None with --no-figures)."""
+    """Start the figures' worker processes first of all (None with --no-figures).
+
+    They are forked before the simulation's stack is imported (the drawer's module is
+    light): they import matplotlib and warm up on the other core while this process
+    imports, tunes and simulates.
+    """
     if args.no_figures:
         return None
-    from twistwalk.pipeline.outputs import FigureDrawer
+    from twistwalk.viz.drawer import FigureDrawer
 
     return FigureDrawer()
 
@@ -667,6 +677,8 @@ def _simulate_runs(
     drawer: object | None,
 ) -> dict:
     """Tune, then simulate each run (its figures sent to ``drawer`` as it ends); the results."""
+    import copy
+
     from twistwalk.pipeline import run_scenario, tune_for_scenario
 
     options = runs[0]
@@ -682,19 +694,24 @@ def _simulate_runs(
         file=log,
     )
     results = {}
+    reports: dict = {}  # the foot's authority reports, by what they read (once for both runs)
     # with figures, the compared run first (the shorter as a rule: the unprojected one falls),
     # so that its figures are drawn while the featured run simulates; reported in order
     order = list(zip(names, runs, strict=True))
     for name, opts in order[::-1] if drawer is not None else order:
         print(f"  run {name}", file=log, flush=True)
+        feasible = args.feasible and name == names[0]
+        key = (opts.zmp_margin_m, tuple(opts.push_force_N), opts.r0, feasible)
         res = run_scenario(
             biped,
             reference,
             opts,
             progress=log,
             tuning=tuning,
-            feasible_settling=args.feasible and name == names[0],
+            feasible_settling=feasible,
+            authority=copy.deepcopy(reports[key]) if key in reports else None,
         )
+        reports.setdefault(key, res.authority)
         ev = res.summary["events"]
         if ev["infeasible_count"] or ev["solver_failed_count"]:
             print(
@@ -705,7 +722,7 @@ def _simulate_runs(
             )
         results[name] = res
         if drawer is not None:  # its figures are drawn while the next run simulates
-            drawer.submit(name, res)
+            drawer.submit(name, res, robot=biped.robot)
     return {name: results[name] for name in names}
 
 
