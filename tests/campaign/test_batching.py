@@ -215,7 +215,7 @@ def test_the_authority_report_is_computed_only_where_the_run_reads_it():
     _, reference = runner.worker_state()
     paper = ScenarioOptions(steps=1)
     tuning = runner._tuning(paper)
-    assert runner.row_authority(paper, tuning) == {}
+    assert runner.row_authority(paper, tuning) is None  # run_scenario(report_authority=False)
     for opts in (ScenarioOptions(steps=1, initial_error_rad=0.05), featured_options(steps=1)):
         report = runner.row_authority(opts, runner._tuning(opts))
         assert len(report["authority"]["per_joint_rad_s2"]) == 6 and "all_fit" in report

@@ -156,20 +156,20 @@ def _authority(options: Any, tuning: dict[str, Any]) -> dict[str, Any]:
     return copy.deepcopy(_AUTHORITY[key])
 
 
-def row_authority(options: Any, tuning: dict[str, Any]) -> dict[str, Any]:
-    """Return the authority report that ``run_scenario`` gets for the run's row.
+def row_authority(options: Any, tuning: dict[str, Any]) -> dict[str, Any] | None:
+    """Return the authority report that ``run_scenario`` gets for the run's row (or None).
 
     The row's columns never read ``summary["authority"]``; the report changes the
     run only through the gains (``options.authority_gains``), and
     ``run_scenario`` reads it for the least time of an initial error. In those
-    cases it is the real report (:func:`_authority`, cached per key); otherwise an
-    empty dict, so that ``run_scenario`` (which computes the report when given
-    ``None``) skips it: the summary's ``authority`` is then ``{}`` and its verdict
-    lacks the authority's sentence, neither of which is in the row.
+    cases it is the real report (:func:`_authority`, cached per key); otherwise
+    None, and the row's ``run_scenario(..., report_authority=False)`` skips it: the
+    summary's ``authority`` is then "not computed" and its verdict lacks the
+    authority's sentence, neither of which is in the row.
     """
     if options.authority_gains or options.initial_error_rad > 0.0:
         return _authority(options, tuning)
-    return {}
+    return None
 
 
 def nominal_tuning(options: Any, design_push_force_N: tuple[float, float]) -> dict[str, Any]:
@@ -275,7 +275,8 @@ def run_task(run: RunSpec) -> dict[str, Any]:
         options, tuning = run_options(run, reference.step_time_s)
         scaled = sim_biped(*model_scales(run))
         result = run_scenario(biped, reference, options, tuning=tuning, sim_biped=scaled,
-                              authority=row_authority(options, tuning))  # fmt: skip
+                              authority=row_authority(options, tuning),
+                              report_authority=False)  # fmt: skip
         row.update(status="ok", error=None, metrics=metrics_from_result(result))
     except Exception as exc:  # the error is the result of this run
         msg = " ".join(f"{type(exc).__name__}: {exc}".split())

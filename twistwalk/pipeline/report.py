@@ -69,6 +69,7 @@ if TYPE_CHECKING:
     from twistwalk.sim.result import SimResult
 
 __all__ = [
+    "AUTHORITY_NOT_COMPUTED",
     "NO_TWISTING_NOTE",
     "SUMMARY_SCHEMA",
     "SUMMARY_SCHEMA_VERSION",
@@ -82,6 +83,7 @@ __all__ = [
     "initial_error_least_time_s",
     "initial_error_lines",
     "summarise",
+    "summary_authority",
     "summary_table_row",
     "verdict",
     "walking_table_row",
@@ -370,9 +372,20 @@ def _settling_parts(summary: dict[str, Any]) -> list[str]:
     return []
 
 
+#: ``summary.json``'s ``authority`` when the report was not wanted and the run did not
+#: need it (``run_scenario(..., report_authority=False)``).
+AUTHORITY_NOT_COMPUTED = "not computed"
+
+
+def summary_authority(summary: dict[str, Any]) -> dict[str, Any]:
+    """Return the summary's authority report; ``{}`` when there is none (not computed)."""
+    auth = summary.get("authority")
+    return auth if isinstance(auth, dict) else {}
+
+
 def _guarantee_parts(summary: dict[str, Any]) -> list[str]:
     """Return where the foot's authority leaves T^d unguaranteed (none without the authority)."""
-    auth = summary.get("authority") or {}
+    auth = summary_authority(summary)
     rules = (auth.get("smallest_settling_time") or {}).get("rules")
     if not rules or not rules.get("none_feasible_joints"):
         return []
@@ -632,7 +645,7 @@ def initial_error_lines(summary: dict[str, Any]) -> list[str]:
         + ("" if worst is None else f"; the certificate's worst case from |e(0)| <= r0: "
            f"{worst:.3g} s"),
     ]  # fmt: skip
-    auth = (summary.get("authority") or {}).get("authority") or {}
+    auth = summary_authority(summary).get("authority") or {}
     b = auth.get("per_joint_rad_s2")
     if b is None or len(direction) != len(b):
         return lines

@@ -53,6 +53,7 @@ from twistwalk.pipeline.authority import (
 )
 from twistwalk.pipeline.records import RunRecord, record_run
 from twistwalk.pipeline.report import (
+    AUTHORITY_NOT_COMPUTED,
     has_boundary_layer,
     initial_error_least_time_s,
     summarise,
@@ -481,6 +482,7 @@ def initial_error_direction(biped: Biped, reference: Reference, error_rad: float
         return np.zeros(6)
     q0 = reference.q[0]
     m, d = biped.stance_models[reference.stance], biped.stance_datas[reference.stance]
+    swing_corners = _swing_corner_points(biped.robot.leg(reference.stance))
     c0 = float(pin.centerOfMass(m, d, q0)[0])
     best, best_shift = None, math.inf
     for signs in itertools.product((1.0, -1.0), repeat=6):
@@ -488,7 +490,7 @@ def initial_error_direction(biped: Biped, reference: Reference, error_rad: float
         clear = True
         for r in (error_rad, 0.1 * error_rad):
             k = biped.stance_kinematics(q0 + r * s, None, reference.stance)
-            clear &= min(k["swing_heel"].position_m[1], k["swing_toe"].position_m[1]) > 0.0
+            clear &= min(k[p].position_m[1] for p in swing_corners) > 0.0
         if not clear:
             continue
         shift = abs(float(pin.centerOfMass(m, d, q0 + error_rad * s)[0]) - c0)
@@ -500,6 +502,15 @@ def initial_error_direction(biped: Biped, reference: Reference, error_rad: float
             "the ground; use a smaller --initial-error"
         )
     return best
+
+
+def _swing_corner_points(leg: Any) -> tuple[str, ...]:
+    """Return the stance kinematics' names of the swing foot's corners (``swing_<corner>``).
+
+    A corner's frame is ``<side>_<corner>`` (e.g. the heel, the toe): the same corners
+    of whichever foot swings.
+    """
+    return tuple("swing_" + frame.removeprefix(f"{leg.side}_") for frame in leg.contact_frames)
 
 
 def events_entry(run: RunRecord) -> dict[str, Any]:
@@ -641,8 +652,11 @@ def _simulate(
     q0 = reference.q[0] + options.initial_error_rad * direction
     q9, v9 = sim_biped.stance_to_floating(q0, reference.v[0], reference.stance)
     sim = make_simulator(sim_biped, options, FallDetector(check=_StanceFootCheck(ctl)))
-    push = ExternalForce(
-        "torso", tuple(options.push_force_N), options.push_start_s, options.push_duration_s
+    push = ExternalForce(  # at the hip: on the robot's root link (the torso)
+        sim_biped.robot.root_link,
+        tuple(options.push_force_N),
+        options.push_start_s,
+        options.push_duration_s,
     )
     duration = (options.steps + 1) * reference.step_time_s
     stream = sys.stderr if progress is True else (progress or None)
@@ -666,6 +680,7 @@ def run_scenario(
     *,
     sim_biped: Biped | None = None,
     authority: dict[str, Any] | None = None,
+    report_authority: bool = True,
 ) -> ScenarioResult:
     """Tune and simulate the walking scenario and analyse the run.
 
@@ -691,6 +706,12 @@ def run_scenario(
     authority : dict or None
         Reuse an :func:`authority_report` of the same biped, reference, contact limits
         and tuning (a campaign computes it once per worker); None: computed here.
+    report_authority : bool
+        Whether the report wants the foot's authority (:func:`authority_report`). False:
+        it is computed only when the run needs it (``options.authority_gains``, an
+        initial error) or given (``authority``); otherwise the summary's ``authority``
+        is :data:`~twistwalk.pipeline.report.AUTHORITY_NOT_COMPUTED`, the result's
+        None, and the verdict has no sentence on the authority.
     """
     options = options or ScenarioOptions()
     reference = reference or load_default_reference()
@@ -721,9 +742,9 @@ def run_scenario(
     summary = summarise(run, steps, res, options, tuning, reference)
     summary["wall_time_s"] = wall
     summary["real_time_factor"] = float(res.time_s[-1] - res.time_s[0]) / wall if wall > 0 else None
-    if auth is None:
+    if auth is None and (report_authority or options.initial_error_rad > 0.0):
         auth = authority_report(biped, reference, options, tuning, feasible=feasible_settling)
-    summary["authority"] = auth
+    summary["authority"] = AUTHORITY_NOT_COMPUTED if auth is None else auth
     summary["initial_error_least_time_s"] = _initial_error_least_time(auth, options, direction)
     summary["events"] = events_entry(run)
     summary["parasitic"] = options.parasitic.to_dict()
