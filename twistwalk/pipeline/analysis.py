@@ -19,7 +19,8 @@ from twistwalk.control.metrics import (
     torque_total_variation_per_s,
 )
 from twistwalk.errors import ParameterError
-from twistwalk.model.conventions import CONTACT_FRAMES, SIDES, STANCE_JOINTS
+from twistwalk.model.biped import ROBOT
+from twistwalk.model.conventions import SIDES, STANCE_JOINTS
 from twistwalk.model.feet import foot_pitch_rad
 
 if TYPE_CHECKING:
@@ -266,8 +267,8 @@ def stance_zmp_margin_m(run: RunRecord) -> np.ndarray:
     before = np.searchsorted(run.time_s, np.asarray(run.impact_times_s) - 1e-12, side="left") - 1
     keep[before[before >= 0]] = False
     for side_code, side in enumerate(SIDES):
-        heel = CONTACT_FRAMES.index(f"{side}_heel")
-        toe = CONTACT_FRAMES.index(f"{side}_toe")
+        heel = ROBOT.contact_frames.index(ROBOT.leg(side).heel)
+        toe = ROBOT.contact_frames.index(ROBOT.leg(side).toe)
         rows = np.flatnonzero((np.asarray(run.stance) == side_code) & keep)
         lam_h = np.maximum(run.contact_impulse_Ns[rows, heel, 0], 0.0)
         lam_t = np.maximum(run.contact_impulse_Ns[rows, toe, 0], 0.0)
@@ -344,9 +345,13 @@ def scuff_count(run: RunRecord) -> int | None:
     return int(np.count_nonzero(flags[1:] & ~flags[:-1]) + (flags.size > 0 and flags[0]))
 
 
-def _corner(run: RunRecord, name: str) -> np.ndarray:
-    """Positions (n, 2) of one contact corner."""
-    return run.corner_position_m[:, CONTACT_FRAMES.index(name)]
+def _corner(run: RunRecord, side: str, corner: str) -> np.ndarray:
+    """Positions (n, 2) of the ``corner`` (``"heel"`` or ``"toe"``) of the ``side`` foot.
+
+    The corner's frame is the model's robot's (:data:`twistwalk.model.biped.ROBOT`).
+    """
+    frame = getattr(ROBOT.leg(side), corner)
+    return run.corner_position_m[:, ROBOT.contact_frames.index(frame)]
 
 
 def _stance_foot_motion(
@@ -355,9 +360,9 @@ def _stance_foot_motion(
     """(slip m, rotation rad) of the stance foot over the given rows (None if none)."""
     if not rows.size:
         return None, None
-    heel = _corner(run, f"{stance}_heel")
+    heel = _corner(run, stance, "heel")
     slip = float(np.max(np.abs(heel[rows, 0] - heel[rows[0], 0])))
-    pitch = foot_pitch_rad(heel, _corner(run, f"{stance}_toe"))
+    pitch = foot_pitch_rad(heel, _corner(run, stance, "toe"))
     return slip, float(np.max(np.abs(pitch[rows])))
 
 
@@ -457,8 +462,8 @@ def step_lengths_m(run: RunRecord, steps: tuple[StepReport, ...]) -> list[float]
     for prev, cur in zip(steps[:-1], steps[1:], strict=True):
         i0 = np.flatnonzero(t >= prev.start_s - 1e-12)[0]
         i1 = np.flatnonzero(t >= cur.start_s - 1e-12)[0]
-        x0 = _corner(run, f"{prev.stance}_heel")[i0, 0]
-        x1 = _corner(run, f"{cur.stance}_heel")[i1 + 1 if i1 + 1 < len(t) else i1, 0]
+        x0 = _corner(run, prev.stance, "heel")[i0, 0]
+        x1 = _corner(run, cur.stance, "heel")[i1 + 1 if i1 + 1 < len(t) else i1, 0]
         lengths.append(float(x1 - x0))
     return lengths
 

@@ -18,8 +18,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from twistwalk.errors import ShapeError
-from twistwalk.model.conventions import CONTACT_FRAMES
+from twistwalk.model.biped import ROBOT
 from twistwalk.model.feet import corner_positions
+from twistwalk.viz.skeleton import skeleton_point_names
 
 if TYPE_CHECKING:
     from twistwalk.control.walking import ControllerLog
@@ -38,11 +39,10 @@ __all__ = [
     "skeleton_points",
 ]
 
-#: The stick-figure points of ``skeleton_m``, in order.
-SKELETON_POINTS: tuple[str, ...] = (
-    "torso_mark", "hip", "left_knee", "left_ankle", "left_heel", "left_toe",
-    "right_knee", "right_ankle", "right_heel", "right_toe",
-)  # fmt: skip
+#: The stick-figure points of ``skeleton_m``, in order: the model's robot's
+#: (:func:`~twistwalk.viz.skeleton.skeleton_point_names`; torso mark, hip, then each
+#: leg's joints below the hip and its contact corners, left leg first).
+SKELETON_POINTS: tuple[str, ...] = skeleton_point_names(ROBOT)
 
 #: Shape after the first (per-call) axis of every per-call array of a record.
 _PER_CALL_SHAPES: dict[str, tuple[int, ...]] = {
@@ -337,14 +337,14 @@ def corner_points(biped: Biped, q9: np.ndarray) -> np.ndarray:
 def _corners(biped: Biped, poses: list[PlanarPose]) -> np.ndarray:
     """Return the contact corners (n, 4, 2) from the poses of :func:`planar_joint_poses`."""
     fm = biped.floating_model
-    frames = [fm.frames[biped.frame_ids[name]] for name in CONTACT_FRAMES]
+    frames = [fm.frames[biped.frame_ids[name]] for name in biped.robot.contact_frames]
     return np.stack(
         [poses[f.parentJoint].point_xz(f.placement.translation) for f in frames], axis=1
     )
 
 
 def skeleton_points(biped: Biped, q9: np.ndarray) -> np.ndarray:
-    """Stick-figure points (x, z) of every state, (n, 10, 2), in :data:`SKELETON_POINTS` order.
+    """Stick-figure points (x, z) of every state, (n, points, 2), in :data:`SKELETON_POINTS` order.
 
     The torso mark is the point at twice the torso's centre of mass offset; the
     heel and toe points are the contact corners
@@ -355,7 +355,8 @@ def skeleton_points(biped: Biped, q9: np.ndarray) -> np.ndarray:
     """
     q9 = np.asarray(q9, dtype=float)
     fm = biped.floating_model
-    out = np.empty((len(q9), len(SKELETON_POINTS), 2))
+    names = skeleton_point_names(biped.robot)
+    out = np.empty((len(q9), len(names), 2))
     if not len(q9):
         return out
     poses = planar_joint_poses(fm, q9)
@@ -365,32 +366,35 @@ def skeleton_points(biped: Biped, q9: np.ndarray) -> np.ndarray:
     else:
         out[:, 0] = poses[1].point_xz(2.0 * fm.inertias[1].lever)
         out[:, 1] = np.stack([poses[1].x_m, poses[1].z_m], axis=-1)
-        for col, name in _JOINT_POINTS:
+        for col, name in _joint_points(biped.robot):
             pose = poses[fm.getJointId(name)]
             out[:, col] = np.stack([pose.x_m, pose.z_m], axis=-1)
         corners = _corners(biped, poses)
-    for col, name in ((4, "left_heel"), (5, "left_toe"), (8, "right_heel"), (9, "right_toe")):
-        out[:, col] = corners[:, CONTACT_FRAMES.index(name)]
+    for i, frame in enumerate(biped.robot.contact_frames):
+        out[:, names.index(frame)] = corners[:, i]
     return out
 
 
-#: Columns of :data:`SKELETON_POINTS` that are joint origins, and their joints.
-_JOINT_POINTS = ((2, "left_knee"), (3, "left_ankle"), (6, "right_knee"), (7, "right_ankle"))
+def _joint_points(robot: Any) -> tuple[tuple[int, str], ...]:
+    """Return the skeleton's columns that are joint origins, and their joints (below the hip)."""
+    names = skeleton_point_names(robot)
+    return tuple((names.index(j), j) for leg in robot.legs for j in leg.joints[1:])
 
 
 def _joint_points_pinocchio(biped: Biped, q9: np.ndarray, out: np.ndarray) -> None:
-    """Fill the torso, hip, knee and ankle points of ``out`` by Pinocchio, state by state."""
+    """Fill the torso, hip and joint points of ``out`` by Pinocchio, state by state."""
     import pinocchio as pin
 
     fm, fd = biped.floating_model, biped.floating_data
-    ids = [fm.getJointId(name) for _, name in _JOINT_POINTS]
+    joint_points = _joint_points(biped.robot)
+    ids = [fm.getJointId(name) for _, name in joint_points]
     lever = fm.inertias[1].lever  # torso CoM in the torso frame
     for k, q in enumerate(q9):
         pin.forwardKinematics(fm, fd, q)
         torso = fd.oMi[1]
         out[k, 0] = (torso.act(2.0 * lever))[[0, 2]]
         out[k, 1] = torso.translation[[0, 2]]
-        for (col, _), jid in zip(_JOINT_POINTS, ids, strict=True):
+        for (col, _), jid in zip(joint_points, ids, strict=True):
             out[k, col] = fd.oMi[jid].translation[[0, 2]]
 
 
@@ -411,7 +415,7 @@ def record_run(
     n = min(len(log.time_s), len(sim.torque_Nm))
     if np.max(np.abs(log.time_s[:n] - sim.time_s[:n]), initial=0.0) > 1e-9:
         raise RuntimeError("controller log and simulation are not aligned")  # a bug, not input
-    idx = [sim.contact_frames.index(f) for f in CONTACT_FRAMES]
+    idx = [sim.contact_frames.index(f) for f in biped.robot.contact_frames]
     ext = sim.external_force_N[:n].sum(axis=1) if sim.external_force_N.size else np.zeros((n, 2))
     impacts = log.impact_times_s
     scuffs = log.scuff_times_s

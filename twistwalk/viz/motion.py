@@ -227,6 +227,17 @@ def load_run(run_dir: str | os.PathLike[str], biped: Biped | None = None) -> Wal
     )
 
 
+def _swing_ankle_x_m(biped: Biped, q_stance: np.ndarray, stance: str) -> float:
+    """Return how far ahead of the stance foot the swing leg's last joint is (m).
+
+    Its name in the stance kinematics is ``swing_<joint>``, the joint being the last of
+    a leg in the robot's description (``<side>_<joint>``: the ankle of the biped).
+    """
+    leg = biped.robot.leg(stance)
+    point = "swing_" + leg.joints[-1].removeprefix(f"{leg.side}_")
+    return float(biped.stance_kinematics(q_stance, None, stance)[point].position_m[0])
+
+
 def reference_walk(
     biped: Biped,
     time_s: np.ndarray,
@@ -311,7 +322,7 @@ def _check_reference_step(
     if not (math.isfinite(L) and L > 0):
         raise ParameterError(f"{source}: step_length_m={step_length_m!r} must be > 0")
     first = check_side(first_stance, "first_stance")
-    landing = float(biped.stance_kinematics(q[-1], None, first)["swing_ankle"].position_m[0])
+    landing = float(_swing_ankle_x_m(biped, q[-1], first))
     if abs(landing - L) > 0.02:
         raise ParameterError(
             f"{source}: step_length_m={L:.4f} m but the swing ankle lands {landing:.4f} m "
@@ -415,7 +426,7 @@ def load_reference_walk(
             raise ReferenceFileError(
                 f"reference file {str(p)!r}: q has shape {q.shape}, expected (k, 6), k >= 2"
             )
-        L = float(biped.stance_kinematics(q[-1], None, side)["swing_ankle"].position_m[0])
+        L = float(_swing_ankle_x_m(biped, q[-1], side))
     try:
         return reference_walk(biped, t, q, L, n_steps, source=str(p), first_stance=side)
     except ShapeError as exc:
