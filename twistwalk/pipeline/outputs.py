@@ -193,14 +193,17 @@ def remove_owned(out: str | Path, files: Sequence[str] = ()) -> list[str]:
 #: in 1.2 s, all arrays deflated; 27.2 MB in 0.2 s so).
 _DEFLATE_BELOW = 0.75
 _TRIAL_BYTES = 1 << 16
+#: zlib level of the deflated arrays: the fastest (the featured run's file 0.2 % larger
+#: than at the default level 6, written in 0.16 s instead of 0.25 s; the same arrays).
+_DEFLATE_LEVEL = 1
 
 
 def write_npz(fh: Any, arrays: Mapping[str, np.ndarray]) -> None:
     """Write ``arrays`` as an ``.npz`` (what :func:`numpy.savez` writes) to a binary file.
 
     Each member ``<name>.npy`` holds :func:`numpy.lib.format.write_array`'s bytes;
-    it is deflated (zlib's default level, as :func:`numpy.savez_compressed`) when
-    it compresses well (:data:`_DEFLATE_BELOW`), stored otherwise. :func:`numpy.load`
+    it is deflated (zlib level :data:`_DEFLATE_LEVEL`) when it compresses well
+    (:data:`_DEFLATE_BELOW`), stored otherwise. :func:`numpy.load`
     reads both alike: the arrays are the same whichever way a member is kept.
     """
     import io
@@ -215,7 +218,7 @@ def write_npz(fh: Any, arrays: Mapping[str, np.ndarray]) -> None:
             trial = data[:_TRIAL_BYTES]
             small = len(zlib.compress(trial, 1)) <= _DEFLATE_BELOW * len(trial)
             method = zipfile.ZIP_DEFLATED if small else zipfile.ZIP_STORED
-            zf.writestr(f"{name}.npy", data, compress_type=method)
+            zf.writestr(f"{name}.npy", data, compress_type=method, compresslevel=_DEFLATE_LEVEL)
 
 
 def _json_default(obj: Any) -> Any:

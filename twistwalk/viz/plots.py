@@ -72,11 +72,10 @@ class _FigureFactory:
 
     @staticmethod
     def subplots(*args, **kwargs):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=kwargs.pop("figsize", None))
-        FigureCanvasAgg(fig)  # the canvas that savefig prints PNG with, attached at once
+        _canvas_class()(fig)  # the canvas that savefig prints PNG with, attached at once
         return fig, fig.subplots(*args, **kwargs)
 
     @property
@@ -88,6 +87,35 @@ class _FigureFactory:
     @staticmethod
     def close(fig) -> None:
         """Nothing to do for a pyplot-free figure."""
+
+
+_CANVAS: list = []
+
+
+def _canvas_class() -> type:
+    """Return the figures' Agg canvas: its renderers share one mathtext parser.
+
+    A figure is drawn by three renderers (the layout's, the tight box's, the PNG's),
+    and each would parse every mathematical text (a ``$q_1$`` label, a log axis's
+    tick labels) anew: with one parser, its cache serves them all and every figure of
+    the process. The parse of a text at a resolution is the same whichever parser
+    makes it, so the pixels are the same.
+    """
+    if not _CANVAS:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        class _Canvas(FigureCanvasAgg):
+            _parser = None  # the first renderer's, then every renderer's
+
+            def get_renderer(self):
+                renderer = super().get_renderer()
+                if _Canvas._parser is None:
+                    _Canvas._parser = renderer.mathtext_parser
+                renderer.mathtext_parser = _Canvas._parser
+                return renderer
+
+        _CANVAS.append(_Canvas)
+    return _CANVAS[0]
 
 
 def _plt() -> _FigureFactory:
