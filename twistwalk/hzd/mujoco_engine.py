@@ -33,8 +33,12 @@ import numpy as np
 
 from twistwalk.errors import EngineUnavailableError
 from twistwalk.hzd.mjcf import RabbitMujocoOptions, check_rabbit_mjcf, rabbit_mjcf
-from twistwalk.hzd.model import RELABEL, THETA_ROW
+from twistwalk.hzd.model import THETA_ROW
 from twistwalk.hzd.simulate import HipPush, HybridEngine, StepLog, WalkResult
+from twistwalk.robots.declarations import RABBIT
+
+#: The legs, the first in stance at the start.
+SIDES = tuple(leg.side for leg in RABBIT.legs)
 
 #: Lift-off: the stance foot without contact force for this long (s).
 LIFT_OFF_S = 0.02
@@ -66,7 +70,12 @@ def _import_mujoco():
 
 
 class _Robot:
-    """MuJoCo model and data with the stance bookkeeping."""
+    """MuJoCo model and data with the stance bookkeeping.
+
+    The feet's contact forces are read in one pass over MuJoCo's contacts and kept until
+    the data change (:meth:`changed`, called by whatever steps, sets or restores ``d``);
+    the Jacobian and the push's wrench use preallocated buffers.
+    """
 
     def __init__(self, mujoco, engine: HybridEngine, options: RabbitMujocoOptions) -> None:
         self.mj, self.engine = mujoco, engine
@@ -74,22 +83,38 @@ class _Robot:
         self.m = mujoco.MjModel.from_xml_string(xml)
         self.d = mujoco.MjData(self.m)
         obj = mujoco.mjtObj
-        self.geom = {
-            s: mujoco.mj_name2id(self.m, obj.mjOBJ_GEOM, f"{s}_foot_point")
-            for s in ("left", "right")
-        }
-        self.site = {
-            s: mujoco.mj_name2id(self.m, obj.mjOBJ_SITE, f"{s}_foot_point")
-            for s in ("left", "right")
-        }
-        self.torso = mujoco.mj_name2id(self.m, obj.mjOBJ_BODY, "torso")
-        self.stance = "left"
+        feet = {s: RABBIT.leg(s).contact_frames[0] for s in SIDES}
+        self.geom = {s: mujoco.mj_name2id(self.m, obj.mjOBJ_GEOM, feet[s]) for s in SIDES}
+        self.site = {s: mujoco.mj_name2id(self.m, obj.mjOBJ_SITE, feet[s]) for s in SIDES}
+        self.torso = mujoco.mj_name2id(self.m, obj.mjOBJ_BODY, RABBIT.root_link)
+        self.stance = SIDES[0]
         self.scratch = mujoco.MjData(self.m)  # fresh kinematics, leaving d's untouched
+        index, sign = RABBIT.relabel_permutation
+        self._relabel, self._sign = np.array(index), np.array(sign)
+        # the actuators (left then right joints) of the stance labels with the right leg
+        # in stance: the relabelling's rows of the actuated coordinates
+        self._ctrl_swap = self._relabel[1:] - 1
+        self._forces: np.ndarray | None = None
+        self._f6, self._jac = np.zeros(6), np.zeros((3, self.m.nv))
+        self._push_f, self._zero3, self._applied = np.zeros(3), np.zeros(3), True
+
+    def changed(self) -> None:
+        """Forget what was read from ``d`` (after a step, a set or a restored state)."""
+        self._forces, self._applied = None, True
+
+    def step(self) -> None:
+        """One ``mj_step``."""
+        self.mj.mj_step(self.m, self.d)
+        self._forces = None
 
     @property
     def swing(self) -> str:
         """The leg in swing."""
-        return "right" if self.stance == "left" else "left"
+        return SIDES[1] if self.stance == SIDES[0] else SIDES[0]
+
+    def relabel(self, a: np.ndarray) -> np.ndarray:
+        """``RELABEL @ a`` (a permutation with signs: the same numbers)."""
+        return a[self._relabel] * self._sign
 
     def sphere_height(self, side: str) -> float:
         """Height of the bottom of the foot's sphere at the current ``qpos`` (m)."""
@@ -107,37 +132,53 @@ class _Robot:
         return float(k.site_xpos[self.site[self.swing]][0] - k.site_xpos[self.site[self.stance]][0])
 
     def stance_state(self) -> np.ndarray:
-        q, v = np.array(self.d.qpos[2:]), np.array(self.d.qvel[2:])
-        if self.stance == "right":
-            q, v = RELABEL @ q, RELABEL @ v
+        q, v = self.d.qpos[2:], self.d.qvel[2:]
+        if self.stance != SIDES[0]:
+            q, v = self.relabel(q), self.relabel(v)
         return np.concatenate([q, v])
 
     def set_torque(self, u) -> None:
         u = np.asarray(u, dtype=float)
-        self.d.ctrl[:] = u if self.stance == "left" else np.r_[u[2:], u[:2]]
+        self.d.ctrl[:] = u if self.stance == SIDES[0] else u[self._ctrl_swap]
+
+    def _read_forces(self) -> np.ndarray:
+        """World (F_x, F_z) on each foot's sphere (rows: SIDES), one pass over the contacts."""
+        d, f6 = self.d, self._f6
+        total = np.zeros((len(SIDES), 3))
+        n = d.ncon
+        if n:
+            con = d.contact
+            pairs, frames = zip(con.geom1.tolist(), con.geom2.tolist(), strict=True), con.frame
+            geoms = [self.geom[s] for s in SIDES]
+            for i, pair in enumerate(pairs):
+                for k, g in enumerate(geoms):
+                    if g in pair:
+                        self.mj.mj_contactForce(self.m, d, i, f6)
+                        w = frames[i].reshape(3, 3).T @ f6[:3]
+                        total[k] += w if w[2] >= 0 else -w
+        return total[:, ::2]
 
     def foot_force(self, side: str) -> np.ndarray:
         """World (F_x, F_z) of the ground on the foot's sphere."""
-        f6, total = np.zeros(6), np.zeros(3)
-        for i in range(self.d.ncon):
-            c = self.d.contact[i]
-            if self.geom[side] in (c.geom1, c.geom2):
-                self.mj.mj_contactForce(self.m, self.d, i, f6)
-                w = c.frame.reshape(3, 3).T @ f6[:3]
-                total += w if w[2] >= 0 else -w
-        return total[[0, 2]]
+        if self._forces is None:
+            self._forces = self._read_forces()
+        return self._forces[SIDES.index(side)]
 
     def foot_velocity_x(self, side: str) -> float:
-        jac = np.zeros((3, self.m.nv))
-        self.mj.mj_jacSite(self.m, self.d, jac, None, self.site[side])
-        return float(jac[0] @ self.d.qvel)
+        self.mj.mj_jacSite(self.m, self.d, self._jac, None, self.site[side])
+        return float(self._jac[0] @ self.d.qvel)
 
     def push(self, push: HipPush | None, t: float) -> None:
-        self.d.qfrc_applied[:] = 0.0
         if push is not None and push.start_s <= t < push.end_s:
-            F = np.array([push.force_n[0], 0.0, push.force_n[1]])
+            self.d.qfrc_applied[:] = 0.0
+            F = self._push_f
+            F[0], F[2] = push.force_n
             hip = self.d.xpos[self.torso]
-            self.mj.mj_applyFT(self.m, self.d, F, np.zeros(3), hip, self.torso, self.d.qfrc_applied)
+            self.mj.mj_applyFT(self.m, self.d, F, self._zero3, hip, self.torso, self.d.qfrc_applied)
+            self._applied = True
+        elif self._applied:
+            self.d.qfrc_applied[:] = 0.0
+            self._applied = False
 
 
 def _new_log(t0: float, stance_x: float) -> dict:
@@ -212,6 +253,7 @@ class MujocoLoop:
         self.landing = _Landing(self.ctl, landing_blend_phase)
         self.t, self.t0, self.no_contact = 0.0, 0.0, 0.0
         self.spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._before = np.empty(mujoco.mj_stateSize(self.r.m, self.spec))
 
     def place(self, x0) -> None:
         """Put the robot at the stance state ``x0`` (left leg in stance), t = 0."""
@@ -221,28 +263,30 @@ class MujocoLoop:
         r.d.qpos[:], r.d.qvel[:] = q_e, v_e
         r.d.qpos[1] -= 1e-4  # a soft contact carries load only when penetrated
         self.mujoco.mj_forward(r.m, r.d)
-        r.stance, self.t, self.t0, self.no_contact = "left", 0.0, 0.0, 0.0
+        r.changed()
+        r.stance, self.t, self.t0, self.no_contact = SIDES[0], 0.0, 0.0, 0.0
         self.ctl.clear_correction()
         self.landing.active = False
 
     def state(self) -> np.ndarray:
         """MuJoCo's full integration state (time, qpos, qvel, warm start, ctrl, forces)."""
         m, d = self.r.m, self.r.d
-        out = np.empty(self.mujoco.mj_stateSize(m, self.spec))
+        out = np.empty_like(self._before)
         self.mujoco.mj_getState(m, d, out, self.spec)
         return out
 
     def restore(self, state, stance: str, t0: float) -> None:
         """Set MuJoCo's state (from :meth:`state`) and the loop's: a step begun at ``t0``."""
         self.mujoco.mj_setState(self.r.m, self.r.d, np.asarray(state, dtype=float), self.spec)
+        self.r.changed()
         self.r.stance, self.t, self.t0, self.no_contact = stance, float(self.r.d.time), t0, 0.0
         self.ctl.clear_correction()
         self.landing.active = False
 
     def theta(self) -> float:
         """Return the phase of the leg in stance, from MuJoCo's ``qpos``."""
-        q = np.array(self.r.d.qpos[2:])
-        return float(THETA_ROW @ (q if self.r.stance == "left" else RELABEL @ q))
+        q = self.r.d.qpos[2:]
+        return float(THETA_ROW @ (q if self.r.stance == SIDES[0] else self.r.relabel(q)))
 
     def period(self, push: HipPush | None, rec: dict | None, section: float | None = None):
         """One control period: returns ``(touchdown, reason, at_section)``.
@@ -252,7 +296,7 @@ class MujocoLoop:
         :meth:`_shorten`); the caller checks ``at_section`` and that the loop is past
         the landing.
         """
-        r, ctl, mujoco = self.r, self.ctl, self.mujoco
+        r, ctl = self.r, self.ctl
         x = r.stance_state()
         self.landing.before_control(r, x, self.t - self.t0)
         c = ctl.control(x[:5], x[5:])
@@ -270,8 +314,11 @@ class MujocoLoop:
                 rec[key].append(val)
         for _ in range(self.engine.substeps):
             r.push(push, self.t)
-            before = self.state() if (section is not None or self.locate) else None
-            mujoco.mj_step(r.m, r.d)
+            before = None
+            if section is not None or self.locate:
+                before = self._before
+                self.mujoco.mj_getState(r.m, r.d, before, self.spec)
+            r.step()
             self.t += self.engine.settings.dt_s
             if section is not None and self.theta() >= section:
                 self._shorten(before, lambda: self.theta() - section)
@@ -299,7 +346,7 @@ class MujocoLoop:
 
     def _after_period(self, c) -> tuple[bool, str]:
         r, e = self.r, self.engine
-        swing = "right" if r.stance == "left" else "left"
+        swing = r.swing
         loaded = r.foot_force(r.stance)[1] > 0.0
         self.no_contact = 0.0 if loaded else self.no_contact + self.ctl.settings.period_s
         touchdown = (not self.locate) and c.phase > 0.5 and r.foot_force(swing)[1] > 0.0
@@ -313,7 +360,7 @@ class MujocoLoop:
     def touchdown(self) -> None:
         """Swap the legs' roles and restart the step's clock (the landing update starts)."""
         r = self.r
-        r.stance = "right" if r.stance == "left" else "left"
+        r.stance = r.swing
         self.t0 = self.t
         self.landing.start()
 
@@ -334,7 +381,7 @@ class MujocoLoop:
         def trial(tau: float) -> float:
             self.mujoco.mj_setState(m, self.r.d, before, self.spec)
             m.opt.timestep = tau
-            self.mujoco.mj_step(m, self.r.d)
+            self.r.step()
             return miss()
 
         try:
@@ -373,7 +420,7 @@ def run_mujoco(
     loop.place(x0)
     r = loop.r
     logs, reason = [], ""
-    rec = _new_log(0.0, float(r.d.site_xpos[r.site["left"]][0]))
+    rec = _new_log(0.0, float(r.d.site_xpos[r.site[SIDES[0]]][0]))
     while len(logs) < steps and not reason:
         touchdown, reason, _ = loop.period(push, rec)
         if touchdown:

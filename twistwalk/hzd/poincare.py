@@ -337,6 +337,7 @@ class MujocoSectionMap:
             q_e[2:], v_e[2:] = RELABEL @ q_e[2:], RELABEL @ v_e[2:]
         loop.restore(base.state, base.stance, base.step_start_s)
         r.d.qpos[:], r.d.qvel[:] = q_e, v_e
+        r.changed()
         return MujocoSection(loop.state(), base.stance, base.step_start_s, z.copy())
 
     def __call__(self, base: MujocoSection, z) -> np.ndarray:
