@@ -290,39 +290,26 @@ def _constraints(digest: str) -> Any:
 def _tuning(digest: str, gains: str, settling_time_s: float, r0: float,
             design_force_n: tuple[float, float]) -> tuple[Any, float, float]:  # fmt: skip
     """``(RabbitTuning, mu1, mu2)`` for the design push (the rules', or the certificate's)."""
-    from twistwalk.control.certificate import certified_gains
-    from twistwalk.hzd.control import tune_rabbit
+    from twistwalk.hzd.scenario import tune_closed_loop
 
     _, stance = _robot()
-    tuning = tune_rabbit(stance, _constraints(digest), settling_time_s, r0, design_force_n,
-                         certificate=False)  # fmt: skip
-    if gains == "certified":
-        cg = certified_gains(tuning.N, r0, settling_time_s)
-        return tuning, float(cg.mu1), float(cg.mu2)
-    return tuning, float(tuning.rules.mu1), float(tuning.rules.mu2)
+    return tune_closed_loop(stance, _constraints(digest), gains, settling_time_s, r0,
+                            design_force_n, certificate=False)  # fmt: skip
 
 
 def _walk(run: Any, sc: Any) -> tuple[Any, Any, float, float]:
     """Walk the run: ``(WalkResult, tuning, mu1, mu2)`` (a new controller and engine)."""
-    from twistwalk.hzd.control import OutputController
-    from twistwalk.hzd.feasible import PointFootLimits
-    from twistwalk.hzd.poincare import section_state
-    from twistwalk.hzd.scenario import orbit_post_impact_state
-    from twistwalk.hzd.simulate import EngineSettings, HipPush, HybridEngine
+    from twistwalk.hzd.scenario import build_closed_loop, scenario_push, start_state
 
     model, stance = _robot()
     digest = _register(run.gait)
     design = tuple(float(f) for f in run.design_push_force_N)
-    tuning, mu1, mu2 = _tuning(digest, sc.gains, sc.settling_time_s, sc.r0, design)
-    settings = tuning.settings(mu1=mu1, mu2=mu2, period_s=sc.period_s, law=sc.law,
-                               limits=PointFootLimits() if sc.projection else None)  # fmt: skip
-    ctl = OutputController(stance, _constraints(digest), settings)
-    engine = HybridEngine(model, stance, ctl, EngineSettings(dt_s=sc.dt_s))
-    x_orbit = orbit_post_impact_state(run.gait)
-    z = np.concatenate([x_orbit[1:5] + sc.initial_error_rad, x_orbit[5:]])
-    x0 = section_state(engine, z, float(x_orbit[0]))
-    push = HipPush(tuple(sc.push_force_n), sc.push_start_s, sc.push_duration_s)
-    return engine.run(x0, sc.steps, push if sc.push else None), tuning, mu1, mu2
+    tuned = _tuning(digest, sc.gains, sc.settling_time_s, sc.r0, design)
+    engine, tuning, mu1, mu2 = build_closed_loop(run.gait, sc, model, stance=stance,
+                                                 constraints=_constraints(digest),
+                                                 tuning=tuned)  # fmt: skip
+    walk = engine.run(start_state(engine, run.gait, sc), sc.steps, scenario_push(sc))
+    return walk, tuning, mu1, mu2
 
 
 # --------------------------------------------------------------------------- the row

@@ -32,6 +32,10 @@ from twistwalk.errors import InfeasibleGaitError, ParameterError
 from twistwalk.hzd.bezier import bezier, bezier_derivative_coefficients
 from twistwalk.hzd.impact import impact_casadi
 from twistwalk.hzd.model import GRAVITY_M_S2, THETA_ROW, RabbitModel
+from twistwalk.robots.declarations import RABBIT
+
+#: Stance coordinates of the two knees (the knee bounds).
+KNEE_ROWS = [RABBIT.stance_index(role, "knee") for role in ("stance", "swing")]
 
 
 @dataclass(frozen=True)
@@ -327,8 +331,8 @@ def _step_constraints(nlp, problem, terms, w_nodes, mass):
         nlp.add("torque", t["u"], -umax, umax)
         vmax = problem.joint_speed_limit_rad_s
         nlp.add("joint speed", t["sigma"][1:] ** 2 * w_nodes[k] - vmax**2, -ca.inf, 0)
-        nlp.add("torso pitch", t["q"][0], *problem.pitch_bounds_rad)
-        nlp.add("knees", t["q"][[2, 4]], *problem.knee_bounds_rad)
+        nlp.add("torso pitch", _torso_pitch(t["q"]), *problem.pitch_bounds_rad)
+        nlp.add("knees", t["q"][KNEE_ROWS], *problem.knee_bounds_rad)
         if 0 < k < n:
             env = problem.clearance_m * np.sin(np.pi * s) ** 2
             nlp.add("swing clearance", t["p_sw"][1] - env, 0, ca.inf)
@@ -336,6 +340,15 @@ def _step_constraints(nlp, problem, terms, w_nodes, mass):
             y = terms.rk4(s, h, ca.vertcat(w_nodes[k], y[1:]))
             nlp.add("zero dynamics (RK4)", y[0] - w_nodes[k + 1], 0, 0)
     return y
+
+
+def _torso_pitch(q):
+    """Return the torso's pitch: the sum of the description's ``root_pitch_sum`` coordinates."""
+    rows = RABBIT.root_pitch_indices
+    pitch = q[rows[0]]
+    for i in rows[1:]:
+        pitch = pitch + q[i]
+    return pitch
 
 
 def _boundary_constraints(nlp, problem, terms, w, imp, delta, dth, y_end):

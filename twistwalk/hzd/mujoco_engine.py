@@ -86,6 +86,7 @@ class _Robot:
         feet = {s: RABBIT.leg(s).contact_frames[0] for s in SIDES}
         self.geom = {s: mujoco.mj_name2id(self.m, obj.mjOBJ_GEOM, feet[s]) for s in SIDES}
         self.site = {s: mujoco.mj_name2id(self.m, obj.mjOBJ_SITE, feet[s]) for s in SIDES}
+        self._geoms = [self.geom[s] for s in SIDES]
         self.torso = mujoco.mj_name2id(self.m, obj.mjOBJ_BODY, RABBIT.root_link)
         self.stance = SIDES[0]
         self.scratch = mujoco.MjData(self.m)  # fresh kinematics, leaving d's untouched
@@ -148,10 +149,9 @@ class _Robot:
         n = d.ncon
         if n:
             con = d.contact
-            pairs, frames = zip(con.geom1.tolist(), con.geom2.tolist(), strict=True), con.frame
-            geoms = [self.geom[s] for s in SIDES]
-            for i, pair in enumerate(pairs):
-                for k, g in enumerate(geoms):
+            frames = con.frame
+            for i, pair in enumerate(con.geom.tolist()):
+                for k, g in enumerate(self._geoms):
                     if g in pair:
                         self.mj.mj_contactForce(self.m, d, i, f6)
                         w = frames[i].reshape(3, 3).T @ f6[:3]

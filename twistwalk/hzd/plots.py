@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from twistwalk.hzd.design import HzdGait  # noqa: E402
+from twistwalk.robots.declarations import RABBIT  # noqa: E402
 
 
 def plot_phase_portrait(
@@ -97,7 +98,8 @@ def plot_outputs(steps, settling_time_s: float, path: str | Path, tol_rad: float
         The written file.
     """
     path = Path(path)
-    names = ("stance hip", "stance knee", "swing hip", "swing knee")
+    actuated = [c for c in RABBIT.stance_coordinates if c not in RABBIT.unactuated_stance]
+    names = [c.replace("_", " ") for c in actuated]
     fig, ax = plt.subplots(figsize=(8.0, 4.2))
     for k, log in enumerate(steps):
         ax.axvspan(

@@ -28,23 +28,17 @@ from scipy.optimize import newton
 
 from twistwalk.control._checks import positive
 from twistwalk.errors import ParameterError, SimulationError
-from twistwalk.hzd.mujoco_engine import LANDING_BLEND_PHASE, MujocoLoop
+from twistwalk.hzd.mujoco_engine import LANDING_BLEND_PHASE, SIDES, MujocoLoop
 from twistwalk.hzd.simulate import HybridEngine
+from twistwalk.robots.declarations import RABBIT
 
 #: The hybrid engine's section, in words.
 HYBRID_SECTION = "just after the impact (relabelled), the pitch solved from both feet on the ground"
 
-#: Names of the section coordinates.
+#: Names of the section coordinates: the actuated stance coordinates, then all the rates.
 SECTION_COORDS = (
-    "stance_hip",
-    "stance_knee",
-    "swing_hip",
-    "swing_knee",
-    "d_pitch_torso",
-    "d_stance_hip",
-    "d_stance_knee",
-    "d_swing_hip",
-    "d_swing_knee",
+    *(c for c in RABBIT.stance_coordinates if c not in RABBIT.unactuated_stance),
+    *(f"d_{c}" for c in RABBIT.stance_coordinates),
 )
 
 
@@ -318,8 +312,6 @@ class MujocoSectionMap:
 
     def lift(self, base: MujocoSection, z) -> MujocoSection:
         """Return the MuJoCo state of coordinates ``z`` beside ``base`` (class docstring)."""
-        from twistwalk.hzd.model import RELABEL
-
         loop, model = self.loop, self.engine.model
         z = np.asarray(z, dtype=float)
         loop.restore(base.state, base.stance, base.step_start_s)
@@ -333,8 +325,8 @@ class MujocoSectionMap:
         q_e, v_e, _ = model.stance_to_floating(q_s, z[4:])
         q_e[:2] += foot
         v_e[:2] += foot_v
-        if base.stance == "right":
-            q_e[2:], v_e[2:] = RELABEL @ q_e[2:], RELABEL @ v_e[2:]
+        if base.stance != SIDES[0]:
+            q_e[2:], v_e[2:] = r.relabel(q_e[2:]), r.relabel(v_e[2:])
         loop.restore(base.state, base.stance, base.step_start_s)
         r.d.qpos[:], r.d.qvel[:] = q_e, v_e
         r.changed()

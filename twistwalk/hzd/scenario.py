@@ -243,28 +243,78 @@ def orbit_post_impact_state(gait: HzdGait) -> np.ndarray:
     return np.concatenate([q, dq * np.sqrt(gait.w_plus_rad2_s2)])
 
 
-def build_closed_loop(gait: HzdGait, scenario: RabbitScenario, model: RabbitModel | None = None):
-    """Tune the gains and build the engine: returns ``(engine, tuning, mu1, mu2)``."""
+def tune_closed_loop(
+    stance: StanceModel,
+    constraints: VirtualConstraints,
+    gains: str,
+    settling_time_s: float,
+    r0: float,
+    design_force_n,
+    certificate: bool = True,
+) -> tuple[RabbitTuning, float, float]:
+    """Tune for the design push: ``(tuning, mu1, mu2)``, the rules' gains or the certificate's.
+
+    ``certificate=False`` skips the rules' certificate in the tuning (campaigns, which
+    certify the ``"certified"`` gains only).
+    """
+    tuning = tune_rabbit(
+        stance, constraints, settling_time_s, r0, design_force_n, certificate=certificate
+    )
+    if gains == "certified":
+        cg = certified_gains(tuning.N, r0, settling_time_s)
+        return tuning, float(cg.mu1), float(cg.mu2)
+    return tuning, float(tuning.rules.mu1), float(tuning.rules.mu2)
+
+
+def build_closed_loop(
+    gait: HzdGait,
+    scenario: RabbitScenario,
+    model: RabbitModel | None = None,
+    *,
+    stance: StanceModel | None = None,
+    constraints: VirtualConstraints | None = None,
+    tuning: tuple[RabbitTuning, float, float] | None = None,
+):
+    """Tune the gains and build the engine: returns ``(engine, tuning, mu1, mu2)``.
+
+    ``stance``, ``constraints`` (the gait's) and ``tuning`` (a :func:`tune_closed_loop`
+    result) may be given to reuse them (a campaign's worker caches them); by default they
+    are built, the tuning for ``scenario.push_force_n``.
+    """
     model = RabbitModel() if model is None else model
-    stance = StanceModel(model)
-    vc = VirtualConstraints.of(gait)
-    td, r0 = scenario.settling_time_s, scenario.r0
-    tuning = tune_rabbit(stance, vc, td, r0, scenario.push_force_n)
-    if scenario.gains == "certified":
-        cg = certified_gains(tuning.N, r0, td)
-        mu1, mu2 = float(cg.mu1), float(cg.mu2)
-    else:
-        mu1, mu2 = float(tuning.rules.mu1), float(tuning.rules.mu2)
-    settings = tuning.settings(
+    stance = StanceModel(model) if stance is None else stance
+    vc = VirtualConstraints.of(gait) if constraints is None else constraints
+    sc = scenario
+    if tuning is None:
+        tuning = tune_closed_loop(stance, vc, sc.gains, sc.settling_time_s, sc.r0, sc.push_force_n)
+    tuned, mu1, mu2 = tuning
+    settings = tuned.settings(
         mu1=mu1,
         mu2=mu2,
-        period_s=scenario.period_s,
-        law=scenario.law,
-        limits=PointFootLimits() if scenario.projection else None,
+        period_s=sc.period_s,
+        law=sc.law,
+        limits=PointFootLimits() if sc.projection else None,
     )
     ctl = OutputController(stance, vc, settings)
-    engine = HybridEngine(model, stance, ctl, EngineSettings(dt_s=scenario.dt_s))
-    return engine, tuning, mu1, mu2
+    engine = HybridEngine(model, stance, ctl, EngineSettings(dt_s=sc.dt_s))
+    return engine, tuned, mu1, mu2
+
+
+def start_state(engine: HybridEngine, gait: HzdGait, scenario: RabbitScenario) -> np.ndarray:
+    """Return the scenario's initial stance state.
+
+    The orbit's post-impact state with the joints off by ``scenario.initial_error_rad``,
+    the pitch solved from both feet on the ground.
+    """
+    x_orbit = orbit_post_impact_state(gait)
+    z = np.concatenate([x_orbit[1:5] + scenario.initial_error_rad, x_orbit[5:]])
+    return section_state(engine, z, float(x_orbit[0]))
+
+
+def scenario_push(scenario: RabbitScenario) -> HipPush | None:
+    """Return the scenario's hip push, or None if ``scenario.push`` is off."""
+    sc = scenario
+    return HipPush(tuple(sc.push_force_n), sc.push_start_s, sc.push_duration_s) if sc.push else None
 
 
 def run_rabbit(
@@ -315,15 +365,13 @@ def run_rabbit(
     gait = _gait(gait, model)
     eng, tuning, mu1, mu2 = build_closed_loop(gait, sc, model)
     x_orbit = orbit_post_impact_state(gait)
-    z = np.concatenate([x_orbit[1:5] + sc.initial_error_rad, x_orbit[5:]])
-    x0 = section_state(eng, z, float(x_orbit[0]))
-    hip_push = HipPush(tuple(sc.push_force_n), sc.push_start_s, sc.push_duration_s)
+    x0, hip_push = start_state(eng, gait, sc), scenario_push(sc)
     if engine == "mujoco":
         from twistwalk.hzd.mujoco_engine import run_mujoco  # lazy: optional dependency
 
-        walk = run_mujoco(eng, x0, sc.steps, hip_push if sc.push else None)
+        walk = run_mujoco(eng, x0, sc.steps, hip_push)
     else:
-        walk = eng.run(x0, sc.steps, hip_push if sc.push else None)
+        walk = eng.run(x0, sc.steps, hip_push)
     settling = walk_settling(walk, sc.settling_time_s, sc.tol_y_rad, sc.tol_dy_rad_s)
     poinc, details = _poincare(engine, eng, x_orbit, sc)
     summary = _summary(engine, sc, gait, tuning, mu1, mu2, walk, settling, poinc)
