@@ -34,9 +34,8 @@ import numpy as np
 from twistwalk.hzd.control import OutputController
 from twistwalk.hzd.design import HzdGait, design_gait
 from twistwalk.hzd.model import RabbitModel
-from twistwalk.hzd.poincare import section_state
-from twistwalk.hzd.scenario import RabbitScenario, build_closed_loop, orbit_post_impact_state
-from twistwalk.hzd.simulate import HipPush, HybridEngine
+from twistwalk.hzd.scenario import RabbitScenario, build_closed_loop, scenario_push, start_state
+from twistwalk.hzd.simulate import HybridEngine
 
 
 def engines(gait: HzdGait):
@@ -47,11 +46,7 @@ def engines(gait: HzdGait):
     ctl = fast.controller
     ref_ctl = OutputController(ctl.stance, ctl.constraints, ctl.settings, fast=False)
     ref = HybridEngine(model, fast.stance, ref_ctl, fast.settings, fast=False)
-    xo = orbit_post_impact_state(gait)
-    z = np.concatenate([xo[1:5] + sc.initial_error_rad, xo[5:]])
-    x0 = section_state(fast, z, float(xo[0]))
-    push = HipPush(tuple(sc.push_force_n), sc.push_start_s, sc.push_duration_s)
-    return fast, ref, x0, push
+    return fast, ref, start_state(fast, gait, sc), scenario_push(sc)
 
 
 def timed(fn):
