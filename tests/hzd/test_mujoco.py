@@ -41,3 +41,44 @@ def test_two_mujoco_steps_walk_and_settle(gait):
     np.testing.assert_allclose(ticks, np.arange(len(ticks)), atol=1e-6)
     off_grid = second.start_s / sc.dt_s - round(second.start_s / sc.dt_s)
     assert abs(off_grid) > 1e-6  # not on MuJoCo's step grid: the step was shortened
+
+
+def _contact_force(mujoco, m, d, geom) -> np.ndarray:
+    """World (F_x, F_z) on a geom, read contact by contact (the engine reads it once a step)."""
+    total, f6 = np.zeros(3), np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if geom in (c.geom1, c.geom2):
+            mujoco.mj_contactForce(m, d, i, f6)
+            w = c.frame.reshape(3, 3).T @ f6[:3]
+            total += w if w[2] >= 0 else -w
+    return total[[0, 2]]
+
+
+def test_the_kept_foot_forces_follow_every_step_and_restore(gait):
+    from twistwalk.hzd.mujoco_engine import SIDES, MujocoLoop
+
+    engine, *_ = build_closed_loop(gait, RabbitScenario(poincare_steps=()))
+    loop = MujocoLoop(engine)
+    loop.place(orbit_post_impact_state(gait))
+    r, saved, seen, landed = loop.r, None, 0, 0
+    for k in range(1100):  # through the first touchdown (the step takes about 0.8 s)
+        touchdown, reason, _ = loop.period(None, None)
+        assert not reason
+        for side in SIDES:
+            expected = _contact_force(mujoco, r.m, r.d, r.geom[side])
+            assert np.array_equal(r.foot_force(side), expected), (k, side)
+            seen += expected[1] > 0.0
+        if touchdown:
+            loop.touchdown()
+            landed += 1
+        if k == 100:
+            saved = (loop.state(), r.stance, loop.t0)
+    assert landed == 1 and seen > 1000  # loaded feet: the comparison is not of zeros
+    before = r.foot_force(r.stance).copy()
+    loop.restore(*saved)
+    mujoco.mj_forward(r.m, r.d)  # the restored state's contacts
+    r.changed()
+    after = r.foot_force(r.stance)
+    assert np.array_equal(after, _contact_force(mujoco, r.m, r.d, r.geom[r.stance]))
+    assert not np.array_equal(after, before)

@@ -90,6 +90,8 @@ class _Robot:
         self.torso = mujoco.mj_name2id(self.m, obj.mjOBJ_BODY, RABBIT.root_link)
         self.stance = SIDES[0]
         self.scratch = mujoco.MjData(self.m)  # fresh kinematics, leaving d's untouched
+        # views of d's pitch and joints (d's buffers live as long as d)
+        self.q_joints, self.v_joints = self.d.qpos[2:], self.d.qvel[2:]
         index, sign = RABBIT.relabel_permutation
         self._relabel, self._sign = np.array(index), np.array(sign)
         # the actuators (left then right joints) of the stance labels with the right leg
@@ -133,7 +135,7 @@ class _Robot:
         return float(k.site_xpos[self.site[self.swing]][0] - k.site_xpos[self.site[self.stance]][0])
 
     def stance_state(self) -> np.ndarray:
-        q, v = self.d.qpos[2:], self.d.qvel[2:]
+        q, v = self.q_joints, self.v_joints
         if self.stance != SIDES[0]:
             q, v = self.relabel(q), self.relabel(v)
         return np.concatenate([q, v])
@@ -285,8 +287,8 @@ class MujocoLoop:
 
     def theta(self) -> float:
         """Return the phase of the leg in stance, from MuJoCo's ``qpos``."""
-        q = self.r.d.qpos[2:]
-        return float(THETA_ROW @ (q if self.r.stance == SIDES[0] else self.r.relabel(q)))
+        r = self.r
+        return float(THETA_ROW @ (r.q_joints if r.stance == SIDES[0] else r.relabel(r.q_joints)))
 
     def period(self, push: HipPush | None, rec: dict | None, section: float | None = None):
         """One control period: returns ``(touchdown, reason, at_section)``.
@@ -312,14 +314,14 @@ class MujocoLoop:
                 ("st", int(c.status)),
             ):
                 rec[key].append(val)
+        dt, save = self.engine.settings.dt_s, section is not None or self.locate
+        before = self._before if save else None
         for _ in range(self.engine.substeps):
             r.push(push, self.t)
-            before = None
-            if section is not None or self.locate:
-                before = self._before
+            if save:
                 self.mujoco.mj_getState(r.m, r.d, before, self.spec)
             r.step()
-            self.t += self.engine.settings.dt_s
+            self.t += dt
             if section is not None and self.theta() >= section:
                 self._shorten(before, lambda: self.theta() - section)
                 return False, "", True
