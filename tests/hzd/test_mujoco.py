@@ -57,28 +57,34 @@ def _contact_force(mujoco, m, d, geom) -> np.ndarray:
 
 def test_the_kept_foot_forces_follow_every_step_and_restore(gait):
     from twistwalk.hzd.mujoco_engine import SIDES, MujocoLoop
+    from twistwalk.hzd.simulate import HipPush
 
     engine, *_ = build_closed_loop(gait, RabbitScenario(poincare_steps=()))
     loop = MujocoLoop(engine)
     loop.place(orbit_post_impact_state(gait))
+    push = HipPush((50.0, 2.5), 0.05, 0.07)
     r, saved, seen, landed = loop.r, None, 0, 0
-    for k in range(1100):  # through the first touchdown (the step takes about 0.8 s)
-        touchdown, reason, _ = loop.period(None, None)
-        assert not reason
+
+    def check(k):
+        nonlocal seen
         for side in SIDES:
             expected = _contact_force(mujoco, r.m, r.d, r.geom[side])
             assert np.array_equal(r.foot_force(side), expected), (k, side)
             seen += expected[1] > 0.0
+
+    for k in range(1100):  # through the first touchdown (the step takes about 0.8 s)
+        touchdown, reason, _ = loop.period(push, None)
+        assert not reason
+        check(k)
         if touchdown:
             loop.touchdown()
             landed += 1
-        if k == 100:
+        if k == 80:  # during the push: MuJoCo's state holds the applied force
             saved = (loop.state(), r.stance, loop.t0)
+            assert np.any(r.d.qfrc_applied != 0.0)
     assert landed == 1 and seen > 1000  # loaded feet: the comparison is not of zeros
-    before = r.foot_force(r.stance).copy()
     loop.restore(*saved)
-    mujoco.mj_forward(r.m, r.d)  # the restored state's contacts
-    r.changed()
-    after = r.foot_force(r.stance)
-    assert np.array_equal(after, _contact_force(mujoco, r.m, r.d, r.geom[r.stance]))
-    assert not np.array_equal(after, before)
+    assert np.any(r.d.qfrc_applied != 0.0)
+    loop.period(None, None)  # no push: the restored force is cleared
+    check("after the restore")
+    assert np.all(r.d.qfrc_applied == 0.0)
