@@ -94,9 +94,12 @@ class _Robot:
         self.q_joints, self.v_joints = self.d.qpos[2:], self.d.qvel[2:]
         index, sign = RABBIT.relabel_permutation
         self._relabel, self._sign = np.array(index), np.array(sign)
-        # the actuators (left then right joints) of the stance labels with the right leg
-        # in stance: the relabelling's rows of the actuated coordinates
-        self._ctrl_swap = self._relabel[1:] - 1
+        # the motors (left leg's, then right leg's) from the stance model's torques with the
+        # right leg in stance: the relabelling restricted to the actuated coordinates
+        act = [
+            i for i, c in enumerate(RABBIT.stance_coordinates) if c not in RABBIT.unactuated_stance
+        ]
+        self._ctrl_swap = np.array([act.index(int(index[i])) for i in act])
         self._forces: np.ndarray | None = None
         self._f6, self._jac = np.zeros(6), np.zeros((3, self.m.nv))
         self._push_f, self._zero3, self._applied = np.zeros(3), np.zeros(3), True
