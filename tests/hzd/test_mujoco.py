@@ -41,3 +41,50 @@ def test_two_mujoco_steps_walk_and_settle(gait):
     np.testing.assert_allclose(ticks, np.arange(len(ticks)), atol=1e-6)
     off_grid = second.start_s / sc.dt_s - round(second.start_s / sc.dt_s)
     assert abs(off_grid) > 1e-6  # not on MuJoCo's step grid: the step was shortened
+
+
+def _contact_force(mujoco, m, d, geom) -> np.ndarray:
+    """World (F_x, F_z) on a geom, read contact by contact (the engine reads it once a step)."""
+    total, f6 = np.zeros(3), np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if geom in (c.geom1, c.geom2):
+            mujoco.mj_contactForce(m, d, i, f6)
+            w = c.frame.reshape(3, 3).T @ f6[:3]
+            total += w if w[2] >= 0 else -w
+    return total[[0, 2]]
+
+
+def test_the_kept_foot_forces_follow_every_step_and_restore(gait):
+    from twistwalk.hzd.mujoco_engine import SIDES, MujocoLoop
+    from twistwalk.hzd.simulate import HipPush
+
+    engine, *_ = build_closed_loop(gait, RabbitScenario(poincare_steps=()))
+    loop = MujocoLoop(engine)
+    loop.place(orbit_post_impact_state(gait))
+    push = HipPush((50.0, 2.5), 0.05, 0.07)
+    r, saved, seen, landed = loop.r, None, 0, 0
+
+    def check(k):
+        nonlocal seen
+        for side in SIDES:
+            expected = _contact_force(mujoco, r.m, r.d, r.geom[side])
+            assert np.array_equal(r.foot_force(side), expected), (k, side)
+            seen += expected[1] > 0.0
+
+    for k in range(1100):  # through the first touchdown (the step takes about 0.8 s)
+        touchdown, reason, _ = loop.period(push, None)
+        assert not reason
+        check(k)
+        if touchdown:
+            loop.touchdown()
+            landed += 1
+        if k == 80:  # during the push: MuJoCo's state holds the applied force
+            saved = (loop.state(), r.stance, loop.t0)
+            assert np.any(r.d.qfrc_applied != 0.0)
+    assert landed == 1 and seen > 1000  # loaded feet: the comparison is not of zeros
+    loop.restore(*saved)
+    assert np.any(r.d.qfrc_applied != 0.0)
+    loop.period(None, None)  # no push: the restored force is cleared
+    check("after the restore")
+    assert np.all(r.d.qfrc_applied == 0.0)
