@@ -397,6 +397,8 @@ class Simulator:
                 k, ended = fast.advance(k, on_step)
                 if ended:
                     break
+            elif on_step is None:
+                k = run.quiet_steps(k)
             if run.finished(k):
                 break
             try:
@@ -457,6 +459,7 @@ class _Run:
         self.post_steps, self.stop_at = 0, self.n_steps
         self.kernel = step_packed if sim.contact_method == "pgs" else None
         self.pending_tau: np.ndarray | None = None
+        self._reported: tuple[np.ndarray, int, int, float] | None = None
         self.python_steps = 0
         self.loop_meta: dict[str, Any] = {"path": "per-step", "reason": "not tried"}
 
@@ -528,12 +531,64 @@ class _Run:
             self.model = self.model._replace(fall_thresholds=off)
             thresholds_view(self.mf, self.mi)[:] = off  # the packed constants' copy
 
+    def quiet_steps(self, k: int) -> int:
+        """Take steps ``k``, ``k + 1``, ... while nothing happens; return the next step's index.
+
+        The per-step path's operations (:meth:`finished` then :meth:`step`) in one Python
+        loop, for a run without a user fall check, before any fall, with the PGS kernel's
+        compiled entry (after the first step): the controller, the torques' check, the
+        compiled step. A step whose kernel call reports a failed stage or a fall is left to
+        :meth:`step` (its results in ``_reported``), as is the run's end.
+        """
+        kernel = self.kernel
+        if (
+            kernel is None
+            or kernel is step_packed
+            or self.user_check is not None
+            or self.fell
+            or self.pending_tau is not None
+        ):
+            return k
+        contact, ctl, wants = self.contact, self.controller, self.wants_contact
+        q, v, zero_tau = self.data.q, self.data.v, self.zero_tau
+        mf, mi, df, di, tf, tm = self.mf, self.mi, self.df, self.di, self.tf, self.tm
+        t0, h, n = self.t0_s, self.h, self.n_steps
+        taken = 0
+        while k < n:
+            t = t0 + k * h
+            contact.step = k
+            contact.time_s = t
+            if ctl is None:
+                tau = zero_tau
+            else:
+                tau = ctl(t, q.copy(), v.copy(), contact) if wants else ctl(t, q.copy(), v.copy())
+                if type(tau) is not np.ndarray or tau.dtype is not _F8 or tau.shape != _TAU_SHAPE:
+                    tau = _torques_array(tau, k, t)
+                else:
+                    flags = tau.flags
+                    if not (flags.c_contiguous and flags.writeable):
+                        tau = _torques_array(tau, k, t)
+            status, code, value = kernel(mf, mi, df, di, tf, tm, tau, k)
+            if status or code > 0:
+                self._reported = (tau, status, code, value)
+                break
+            taken += 1
+            k += 1
+        self.python_steps += taken
+        return k
+
     def step(self, k: int) -> None:
         """Torques, external forces, then the compiled step ``k`` (or the exact-solver step).
 
-        The torques are ``pending_tau`` when the compiled loop made the call.
+        The torques are ``pending_tau`` when the compiled loop made the call; the torques
+        and the kernel's results are ``_reported`` when :meth:`quiet_steps` made it.
         """
         t = self.t0_s + k * self.h
+        if self._reported is not None:
+            tau, status, code, value = self._reported
+            self._reported = None
+            self._after_kernel(tau, status, code, value, k, t)
+            return
         tau = self.pending_tau
         if tau is None:
             tau = self._torques(k, t)
@@ -546,6 +601,12 @@ class _Run:
             if self.kernel is step_packed:
                 # later steps skip the dispatcher's type resolution (same types)
                 self.kernel = _compiled_entry(step_packed, args)
+        self._after_kernel(tau, status, code, value, k, t)
+
+    def _after_kernel(
+        self, tau: np.ndarray, status: int, code: int, value: float, k: int, t: float
+    ) -> None:
+        """Raise for a failed stage; record a fall (and, post-fall, take the step)."""
         if status:
             self._check(status, k, t)
         if code > 0:
@@ -567,15 +628,7 @@ class _Run:
             tau = self.controller(t, d.q.copy(), d.v.copy(), self.contact)
         else:
             tau = self.controller(t, d.q.copy(), d.v.copy())
-        if (
-            type(tau) is not np.ndarray
-            or tau.dtype != np.float64
-            or tau.shape != (NJ,)
-            or not tau.flags.c_contiguous
-            or not tau.flags.writeable
-        ):
-            tau = _checked_torques(tau, k, t)
-        return tau
+        return _torques_array(tau, k, t)
 
     def _step_exact(self, tau: np.ndarray, k: int) -> tuple[int, int, float]:
         """External forces, observe and assemble compiled, the exact solver, conclude compiled.
@@ -662,6 +715,23 @@ class _Run:
             fall_time_s=self.fall_time,
             metadata=metadata,
         )
+
+
+_F8 = np.dtype(np.float64)
+_TAU_SHAPE = (NJ,)
+
+
+def _torques_array(tau: object, k: int, t: float) -> np.ndarray:
+    """``tau`` if it is a C-contiguous, writable float64 (6,) array, else a checked copy."""
+    if (
+        type(tau) is not np.ndarray
+        or tau.dtype != np.float64
+        or tau.shape != (NJ,)
+        or not tau.flags.c_contiguous
+        or not tau.flags.writeable
+    ):
+        return _checked_torques(tau, k, t)
+    return tau
 
 
 def _checked_torques(tau: object, k: int, t: float) -> np.ndarray:

@@ -26,10 +26,13 @@ and ``M``, ``C v + g`` at the new state for the next call of the controller.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 from twistwalk.control._kernels.layout import PlanarChain
-from twistwalk.control._kernels.packed import _fa, _ia, _Packer
+from twistwalk.control._kernels.packed import _Packer
 from twistwalk.sim._kernels.closed_loop import external_force, mass_and_bias
 from twistwalk.sim._kernels.layout import (
     DYN_WORK_ROWS,
@@ -88,6 +91,63 @@ def thresholds_view(mf: np.ndarray, mi: np.ndarray) -> np.ndarray:
     return mf[o : o + n]
 
 
+@intrinsic
+def _borrow(typingctx, buf, offset, shape):  # type: ignore[no-untyped-def]
+    """C-contiguous view of ``buf[offset:]`` with ``shape``, without a reference to ``buf``.
+
+    A borrowed view (no meminfo: no reference counting, no bounds check), valid while
+    ``buf`` lives; the kernels of this module build their records of them, so that the
+    records cost nothing to build (a slice is a counted reference, some 20 ns an array).
+    Only for records that stay inside one compiled call: never return one to Python.
+    """
+    ndim = len(shape)
+    rettype = types.Array(buf.dtype, ndim, "C")
+
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        src = make_array(sig.args[0])(context, builder, args[0])
+        out = make_array(sig.return_type)(context, builder)
+        size = context.get_abi_sizeof(context.get_data_type(sig.args[0].dtype))
+        itemsize = context.get_constant(types.intp, size)
+        dims = cgutils.unpack_tuple(builder, args[2], ndim)
+        strides = []
+        acc = itemsize
+        for dim in reversed(dims):
+            strides.insert(0, acc)
+            acc = builder.mul(acc, dim)
+        populate_array(
+            out, data=builder.gep(src.data, [args[1]]), shape=cgutils.pack_array(builder, dims),
+            strides=cgutils.pack_array(builder, strides), itemsize=itemsize, meminfo=None,
+        )  # fmt: skip
+        return out._getvalue()
+
+    return rettype(buf, offset, shape), codegen
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fa(fbuf: np.ndarray, ibuf: np.ndarray, k: int) -> np.ndarray:
+    """Float array ``k`` of a :class:`_Packer`'s buffers (a borrowed view)."""
+    return _borrow(fbuf, ibuf[2 + 2 * k], (ibuf[3 + 2 * k],))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fa2(fbuf: np.ndarray, ibuf: np.ndarray, k: int, rows: int, cols: int) -> np.ndarray:
+    """Float array ``k`` of a :class:`_Packer`'s buffers as (rows, cols) (a borrowed view)."""
+    return _borrow(fbuf, ibuf[2 + 2 * k], (rows, cols))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _ia(ibuf: np.ndarray, k: int) -> np.ndarray:
+    """Integer array ``k`` of a :class:`_Packer`'s buffers (a borrowed view)."""
+    j = 2 + 2 * (ibuf[0] + k)
+    return _borrow(ibuf, ibuf[j], (ibuf[j + 1],))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _ia2(ibuf: np.ndarray, k: int, rows: int, cols: int) -> np.ndarray:
+    """Integer array ``k`` of a :class:`_Packer`'s buffers as (rows, cols) (a borrowed view)."""
+    return _borrow(ibuf, ibuf[2 + 2 * (ibuf[0] + k)], (rows, cols))
+
+
 @njit(cache=True, error_model="numpy")
 def _shapes(mi: np.ndarray) -> tuple[int, int, int]:
     o = 2 + 2 * (mi[0] + mi[1])
@@ -96,29 +156,32 @@ def _shapes(mi: np.ndarray) -> tuple[int, int, int]:
 
 @njit(cache=True, error_model="numpy")
 def unpack_constants(mf: np.ndarray, mi: np.ndarray):
-    """``(SimModel, PlanarChain, ext_w, ext_F)`` of the buffers of :func:`pack_constants`."""
+    """``(SimModel, PlanarChain, ext_w, ext_F)`` of the buffers of :func:`pack_constants`.
+
+    Borrowed views (:func:`_borrow`): for use inside a compiled call only.
+    """
     m, nf, ns = _shapes(mi)
     sf = _fa(mf, mi, 8)
     si = _ia(mi, 4)
     model = SimModel(
-        parent=_ia(mi, 0), kind=_ia(mi, 1), placement_xz=_fa(mf, mi, 0).reshape((NV, 2)),
-        body_mass_kg=_fa(mf, mi, 1), com_lever_xz=_fa(mf, mi, 2).reshape((NV, 2)),
+        parent=_ia(mi, 0), kind=_ia(mi, 1), placement_xz=_fa2(mf, mi, 0, NV, 2),
+        body_mass_kg=_fa(mf, mi, 1), com_lever_xz=_fa2(mf, mi, 2, NV, 2),
         gravity_xz=_fa(mf, mi, 3), contact_col=_ia(mi, 2),
-        contact_offset_xz=_fa(mf, mi, 4).reshape((m, 2)),
-        contact_mask=_fa(mf, mi, 5).reshape((m, NV)), friction=_fa(mf, mi, 6),
-        foot_corners=_ia(mi, 3).reshape((2, 2)), fall_thresholds=_fa(mf, mi, 7),
+        contact_offset_xz=_fa2(mf, mi, 4, m, 2),
+        contact_mask=_fa2(mf, mi, 5, m, NV), friction=_fa(mf, mi, 6),
+        foot_corners=_ia2(mi, 3, 2, 2), fall_thresholds=_fa(mf, mi, 7),
         dt_s=sf[0], theta=sf[1], contact_margin_m=sf[2], gap_correction=sf[3],
         ground_height_m=sf[4], pgs_max_iterations=si[0], pgs_tolerance=sf[5],
         pgs_relaxation=sf[6], pgs_polish=si[1] != 0, pgs_mode_warm_start=si[2] != 0,
     )  # fmt: skip
     chain = PlanarChain(
-        parent=_ia(mi, 5), kind=_ia(mi, 6), placement_xz=_fa(mf, mi, 9).reshape((NV, 2)),
-        mass_kg=_fa(mf, mi, 10), lever_xz=_fa(mf, mi, 11).reshape((NV, 2)),
-        inertia_yy=_fa(mf, mi, 12), support=_ia(mi, 7).reshape((NV, NV)),
+        parent=_ia(mi, 5), kind=_ia(mi, 6), placement_xz=_fa2(mf, mi, 9, NV, 2),
+        mass_kg=_fa(mf, mi, 10), lever_xz=_fa2(mf, mi, 11, NV, 2),
+        inertia_yy=_fa(mf, mi, 12), support=_ia2(mi, 7, NV, NV),
         gravity_xz=_fa(mf, mi, 13), point_col=_ia(mi, 8),
-        point_offset_xz=_fa(mf, mi, 14).reshape((nf, 2)),
+        point_offset_xz=_fa2(mf, mi, 14, nf, 2),
     )  # fmt: skip
-    return model, chain, _fa(mf, mi, 16).reshape((nf, ns)), _fa(mf, mi, 15).reshape((nf, 2))
+    return model, chain, _fa2(mf, mi, 16, nf, ns), _fa2(mf, mi, 15, nf, 2)
 
 
 def _data_sizes(m: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
@@ -157,49 +220,52 @@ def new_packed_data(m: int) -> tuple[SimData, np.ndarray, np.ndarray]:
 
 @njit(cache=True, error_model="numpy")
 def unpack_data(df: np.ndarray, di: np.ndarray, m: int) -> SimData:
-    """Rebuild the :class:`SimData` of the buffers of :func:`new_packed_data` (same field order)."""
+    """Rebuild the :class:`SimData` of the buffers of :func:`new_packed_data` (same field order).
+
+    Borrowed views (:func:`_borrow`): for use inside a compiled call only.
+    """
     v = NV
-    o = 0
-    q = df[o : o + v]
-    v_ = df[o + v : o + 2 * v]
-    force = df[o + 2 * v : o + 3 * v]
-    ext = df[o + 3 * v : o + 4 * v]
-    v_free = df[o + 4 * v : o + 5 * v]
-    tmp = df[o + 5 * v : o + 6 * v]
-    fx = df[o + 6 * v : o + 7 * v]
-    fz = df[o + 7 * v : o + 8 * v]
-    fth = df[o + 8 * v : o + 9 * v]
-    o += 9 * v
-    M = df[o : o + v * v].reshape((v, v))
+    q = _borrow(df, 0, (v,))
+    v_ = _borrow(df, v, (v,))
+    force = _borrow(df, 2 * v, (v,))
+    ext = _borrow(df, 3 * v, (v,))
+    v_free = _borrow(df, 4 * v, (v,))
+    tmp = _borrow(df, 5 * v, (v,))
+    fx = _borrow(df, 6 * v, (v,))
+    fz = _borrow(df, 7 * v, (v,))
+    fth = _borrow(df, 8 * v, (v,))
+    o = 9 * v
+    M = _borrow(df, o, (v, v))
     o += v * v
-    nle = df[o : o + v]
+    nle = _borrow(df, o, (v,))
     o += v
-    L = df[o : o + v * v].reshape((v, v))
+    L = _borrow(df, o, (v, v))
     o += v * v
-    inv = df[o : o + v]
+    inv = _borrow(df, o, (v,))
     o += v
-    impulse = df[o : o + 2 * m].reshape((m, 2))
-    position = df[o + 2 * m : o + 4 * m].reshape((m, 2))
-    velocity = df[o + 4 * m : o + 6 * m].reshape((m, 2))
-    gap = df[o + 6 * m : o + 7 * m]
+    impulse = _borrow(df, o, (m, 2))
+    position = _borrow(df, o + 2 * m, (m, 2))
+    velocity = _borrow(df, o + 4 * m, (m, 2))
+    gap = _borrow(df, o + 6 * m, (m,))
     o += 7 * m
-    jac = df[o : o + 2 * m * v].reshape((2 * m, v))
+    jac = _borrow(df, o, (2 * m, v))
     o += 2 * m * v
     nw = NV * 2 * m + 4 * m * m + 3 * 2 * m + m  # stages.problem_size (a test checks it)
-    work = df[o : o + nw]
+    work = _borrow(df, o, (nw,))
     o += nw
-    anchor = df[o : o + 2]
-    pitch = df[o + 2 : o + 4]
-    slip = df[o + 4 : o + 6]
-    stats = df[o + 6 : o + 6 + N_STATS]
+    anchor = _borrow(df, o, (2,))
+    pitch = _borrow(df, o + 2, (2,))
+    slip = _borrow(df, o + 4, (2,))
+    stats = _borrow(df, o + 6, (N_STATS,))
     o += 6 + N_STATS
-    dyn = df[o : o + DYN_WORK_ROWS * v].reshape((DYN_WORK_ROWS, v))
+    dyn = _borrow(df, o, (DYN_WORK_ROWS, v))
     return SimData(
         q=q, v=v_, force=force, external_force=ext, v_free=v_free, tmp=tmp, frame_x=fx,
         frame_z=fz, frame_pitch=fth, M=M, nle=nle, chol_L=L, chol_inv_diag=inv,
         impulse=impulse, position=position, velocity=velocity, gap=gap, jacobian=jac,
-        active=di[0:m], mode=di[m : 2 * m], candidates=di[2 * m : 3 * m], work=work,
-        foot_anchor_x=anchor, foot_pitch=pitch, foot_slip=slip, stats=stats, dyn_work=dyn,
+        active=_borrow(di, 0, (m,)), mode=_borrow(di, m, (m,)),
+        candidates=_borrow(di, 2 * m, (m,)), work=work, foot_anchor_x=anchor,
+        foot_pitch=pitch, foot_slip=slip, stats=stats, dyn_work=dyn,
     )  # fmt: skip
 
 
@@ -233,29 +299,32 @@ def new_packed_trace(
 
 @njit(cache=True, error_model="numpy")
 def unpack_trace(tf: np.ndarray, tm: np.ndarray, m: int, nf: int, n: int):
-    """``(SimTrace, external forces)`` of the buffers of :func:`new_packed_trace`."""
+    """``(SimTrace, external forces)`` of the buffers of :func:`new_packed_trace`.
+
+    Borrowed views (:func:`_borrow`): for use inside a compiled call only.
+    """
     s = n + 1
     o = 0
-    q9 = tf[o : o + s * NV].reshape((s, NV))
+    q9 = _borrow(tf, o, (s, NV))
     o += s * NV
-    v9 = tf[o : o + s * NV].reshape((s, NV))
+    v9 = _borrow(tf, o, (s, NV))
     o += s * NV
-    cp = tf[o : o + s * m * 2].reshape((s, m, 2))
+    cp = _borrow(tf, o, (s, m, 2))
     o += s * m * 2
-    cv = tf[o : o + s * m * 2].reshape((s, m, 2))
+    cv = _borrow(tf, o, (s, m, 2))
     o += s * m * 2
-    ke = tf[o : o + s]
-    pe = tf[o + s : o + 2 * s]
+    ke = _borrow(tf, o, (s,))
+    pe = _borrow(tf, o + s, (s,))
     o += 2 * s
-    slip = tf[o : o + 2 * s].reshape((s, 2))
+    slip = _borrow(tf, o, (s, 2))
     o += 2 * s
-    tau = tf[o : o + n * NJ].reshape((n, NJ))
+    tau = _borrow(tf, o, (n, NJ))
     o += n * NJ
-    imp = tf[o : o + n * m * 2].reshape((n, m, 2))
+    imp = _borrow(tf, o, (n, m, 2))
     o += n * m * 2
-    stats = tf[o : o + n * N_STATS].reshape((n, N_STATS))
+    stats = _borrow(tf, o, (n, N_STATS))
     o += n * N_STATS
-    ext = tf[o : o + n * nf * 2].reshape((n, nf, 2))
+    ext = _borrow(tf, o, (n, nf, 2))
     trace = SimTrace(
         q9=q9, v9=v9, corner_position=cp, corner_velocity=cv, kinetic_energy=ke,
         potential_energy=pe, foot_slip=slip, torque=tau, impulse=imp, stats=stats, mode=tm,
