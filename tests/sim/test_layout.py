@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from numba import literal_unroll, njit
 
 import twistwalk.sim as sim_pkg
 from twistwalk.errors import ModelError, ParameterError, SimulationError
@@ -21,6 +22,12 @@ from twistwalk.sim._kernels.modes import (
     classify,
     mode_warm_start,
     newton_system,
+)
+from twistwalk.sim._kernels.packed import (
+    new_packed_data,
+    new_packed_trace,
+    unpack_data,
+    unpack_trace,
 )
 from twistwalk.sim._kernels.stages import StepStatus
 from twistwalk.sim.contact import MODE_NAMES
@@ -167,6 +174,56 @@ def test_sim_model_and_data_layout(biped):
     assert isinstance(data, SimData)
     assert data.M.shape == (NV, NV) and data.dyn_work.shape == (DYN_WORK_ROWS, NV)
     assert np.all(data.mode == ContactMode.NONE) and np.all(np.isnan(data.foot_anchor_x))
+
+
+@njit
+def _addresses(record, out):
+    """Data address, size and shape of each array of ``record`` (borrowed views stay inside)."""
+    i = 0
+    for a in literal_unroll(record):
+        out[i, 0] = a.ctypes.data if a.size > 0 else -1  # (an empty view's address: any)
+        out[i, 1] = a.size
+        for j in range(a.ndim):
+            out[i, 2 + j] = a.shape[j]
+        i += 1
+    return i
+
+
+@njit
+def _data_addresses(df, di, m, out):
+    return _addresses(unpack_data(df, di, m), out)
+
+
+@njit
+def _trace_addresses(tf, tm, m, nf, n, out):
+    trace, ext = unpack_trace(tf, tm, m, nf, n)
+    k = _addresses(trace, out)
+    return k + _addresses((ext,), out[k:])
+
+
+def _python_addresses(arrays) -> np.ndarray:
+    out = np.zeros((len(arrays), 5), dtype=np.int64)
+    for i, a in enumerate(arrays):
+        out[i, :2] = a.ctypes.data if a.size > 0 else -1, a.size
+        out[i, 2 : 2 + a.ndim] = a.shape
+    return out
+
+
+@pytest.mark.parametrize("m", [0, 1, 4])
+def test_kernel_views_of_the_packed_buffers_are_the_python_views(m):
+    """unpack_data / unpack_trace (borrowed views, no bounds check) see the Python records."""
+    data, df, di = new_packed_data(m)
+    out = np.zeros((len(data), 5), dtype=np.int64)
+    assert _data_addresses(df, di, m, out) == len(data)
+    np.testing.assert_array_equal(out, _python_addresses(list(data)))
+    sizes = [a.size for a in data]
+    assert sum(sizes) == df.size + di.size  # the views tile the buffers
+    n, nf = 7, 2
+    trace, ext, tf, tm = new_packed_trace(n, m, nf)
+    out = np.zeros((len(trace) + 1, 5), dtype=np.int64)
+    assert _trace_addresses(tf, tm, m, nf, n, out) == len(trace) + 1
+    np.testing.assert_array_equal(out, _python_addresses([*trace, ext]))
+    assert sum(a.size for a in trace[:-1]) + ext.size == tf.size
 
 
 def test_kinematics_check_catches_a_wrong_model(biped):

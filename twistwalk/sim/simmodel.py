@@ -17,7 +17,7 @@ from twistwalk.model.conventions import CONTACT_FRAMES, SIDES
 from twistwalk.sim._kernels.kinematics import joint_frames, point_kinematics
 from twistwalk.sim._kernels.layout import DYN_WORK_ROWS, N_STATS, NV, SimData, SimModel
 from twistwalk.sim._kernels.modes import NONE
-from twistwalk.sim._kernels.stages import problem_size
+from twistwalk.sim._kernels.stages import problem_size, scratch_sizes
 from twistwalk.sim.options import SimOptions
 
 __all__ = ["build_sim_model", "check_kinematics", "new_sim_data"]
@@ -127,6 +127,7 @@ def new_sim_data(model: SimModel) -> SimData:
     record, made of views of two flat buffers).
     """
     m = model.contact_col.shape[0]
+    n_float, n_int = scratch_sizes(m)
     return SimData(
         q=np.zeros(NV), v=np.zeros(NV), force=np.zeros(NV), external_force=np.zeros(NV),
         v_free=np.zeros(NV), tmp=np.zeros(NV), frame_x=np.zeros(NV), frame_z=np.zeros(NV),
@@ -137,6 +138,7 @@ def new_sim_data(model: SimModel) -> SimData:
         candidates=np.zeros(m, dtype=np.int64), work=np.zeros(problem_size(m)),
         foot_anchor_x=np.full(2, np.nan), foot_pitch=np.zeros(2), foot_slip=np.zeros(2),
         stats=np.zeros(N_STATS), dyn_work=np.zeros((DYN_WORK_ROWS, NV)),
+        scratch=np.zeros(n_float), scratch_i=np.zeros(n_int, dtype=np.int64),
     )  # fmt: skip
 
 

@@ -83,7 +83,9 @@ class SimData(NamedTuple):
     the external forces' Jacobians), a body Jacobian (3 rows)). ``jacobian`` rows
     ``2i`` / ``2i + 1`` are the normal (z) and tangential (x) rows of contact ``i``.
     ``work`` holds the candidates' problem ``Y = L^-1 J^T``, ``W``, ``c``, ``p``, ``u``, ``mu`` (see
-    :func:`twistwalk.sim._kernels.stages.problem_views`).
+    :func:`twistwalk.sim._kernels.stages.problem_views`); ``scratch`` (floats) and
+    ``scratch_i`` (integers) the contact solver's scratch (sizes:
+    :func:`twistwalk.sim._kernels.stages.scratch_sizes`), so that a step allocates nothing.
     """
 
     q: np.ndarray
@@ -113,6 +115,8 @@ class SimData(NamedTuple):
     foot_slip: np.ndarray
     stats: np.ndarray
     dyn_work: np.ndarray
+    scratch: np.ndarray
+    scratch_i: np.ndarray
 
 
 #: Rows of :attr:`SimData.dyn_work` (each of length NV).

@@ -37,9 +37,11 @@ __all__ = [
     "classify",
     "mode_unknowns",
     "mode_warm_start",
+    "mode_warm_start_into",
     "newton_system",
     "reduced_system",
     "slide_coefficient",
+    "warm_start_size",
 ]
 
 
@@ -246,8 +248,27 @@ def mode_warm_start(
     degenerate.
     """
     nr = 2 * kc
-    idx = np.empty(2 * nr, np.int64)
-    work = np.empty(2 * nr * nr + 5 * nr)
+    return mode_warm_start_into(W, c, mu, p, modes, cand, kc, np.empty(2 * nr, np.int64),
+                                np.empty(warm_start_size(kc)))  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def warm_start_size(kc: int) -> int:
+    """Length of the float scratch of :func:`mode_warm_start_into` for ``kc`` contacts."""
+    nr = 2 * kc
+    return 2 * nr * nr + 5 * nr
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def mode_warm_start_into(
+    W: np.ndarray, c: np.ndarray, mu: np.ndarray, p: np.ndarray, modes: np.ndarray,
+    cand: np.ndarray, kc: int, idx: np.ndarray, work: np.ndarray,
+) -> bool:  # fmt: skip
+    """:func:`mode_warm_start` in the given scratch: ``idx`` (>= 4 kc ints), ``work`` (floats).
+
+    ``work`` of at least :func:`warm_start_size` entries.
+    """
+    nr = 2 * kc
     rows = idx[:nr]
     base = idx[nr:]
     o = 2 * nr * nr

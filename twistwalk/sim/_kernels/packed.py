@@ -44,7 +44,7 @@ from twistwalk.sim._kernels.layout import (
     SimTrace,
 )
 from twistwalk.sim._kernels.modes import NONE
-from twistwalk.sim._kernels.stages import OK, problem_size, step
+from twistwalk.sim._kernels.stages import OK, problem_size, scratch_sizes, step
 
 __all__ = [
     "new_packed_data",
@@ -194,6 +194,7 @@ def _data_sizes(m: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
         ("position", (m, 2)), ("velocity", (m, 2)), ("gap", (m,)), ("jacobian", (2 * m, NV)),
         ("work", (problem_size(m),)), ("foot_anchor_x", (2,)), ("foot_pitch", (2,)),
         ("foot_slip", (2,)), ("stats", (N_STATS,)), ("dyn_work", (DYN_WORK_ROWS, NV)),
+        ("scratch", (scratch_sizes(m)[0],)),
     )  # fmt: skip
 
 
@@ -210,10 +211,12 @@ def new_packed_data(m: int) -> tuple[SimData, np.ndarray, np.ndarray]:
     """Fresh state of a run with ``m`` contacts: ``(SimData of views, float buf, int buf)``."""
     fields = _data_sizes(m)
     df = np.zeros(sum(int(np.prod(s)) for _, s in fields))
-    di = np.zeros(3 * m, dtype=np.int64)
+    n_int = scratch_sizes(m)[1]
+    di = np.zeros(3 * m + n_int, dtype=np.int64)
     views = _views(df, fields)
     views["foot_anchor_x"][:] = np.nan
-    ints = _views(di, (("active", (m,)), ("mode", (m,)), ("candidates", (m,))))
+    ints = _views(di, (("active", (m,)), ("mode", (m,)), ("candidates", (m,)),
+                       ("scratch_i", (n_int,))))  # fmt: skip
     ints["mode"][:] = NONE
     return SimData(**views, **ints), df, di
 
@@ -259,13 +262,17 @@ def unpack_data(df: np.ndarray, di: np.ndarray, m: int) -> SimData:
     stats = _borrow(df, o + 6, (N_STATS,))
     o += 6 + N_STATS
     dyn = _borrow(df, o, (DYN_WORK_ROWS, v))
+    o += DYN_WORK_ROWS * v
+    # stages.scratch_sizes (a test checks it)
+    scratch = _borrow(df, o, (6 * m + 8 * m * m + 10 * m,))
     return SimData(
         q=q, v=v_, force=force, external_force=ext, v_free=v_free, tmp=tmp, frame_x=fx,
         frame_z=fz, frame_pitch=fth, M=M, nle=nle, chol_L=L, chol_inv_diag=inv,
         impulse=impulse, position=position, velocity=velocity, gap=gap, jacobian=jac,
         active=_borrow(di, 0, (m,)), mode=_borrow(di, m, (m,)),
         candidates=_borrow(di, 2 * m, (m,)), work=work, foot_anchor_x=anchor,
-        foot_pitch=pitch, foot_slip=slip, stats=stats, dyn_work=dyn,
+        foot_pitch=pitch, foot_slip=slip, stats=stats, dyn_work=dyn, scratch=scratch,
+        scratch_i=_borrow(di, 3 * m, (5 * m,)),
     )  # fmt: skip
 
 

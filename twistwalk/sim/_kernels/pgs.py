@@ -29,6 +29,7 @@ __all__ = [
     "natural_map",
     "newton",
     "pgs_kernel",
+    "pgs_solve",
     "physical_residuals",
     "project_cone",
     "sweep",
@@ -375,8 +376,6 @@ def sweep_rows(
     return change / pmax, step
 
 
-# One function of ~80 lines, on purpose: split into helpers (window end, polish
-# attempts) it measured about 35 % slower (numba/LLVM optimise it as one loop).
 @njit(cache=True)
 def pgs_kernel(
     W: np.ndarray,
@@ -432,16 +431,43 @@ def pgs_kernel(
         last_sweep_was_rowwise)``.
     """
     n = b.shape[0]
+    return pgs_solve(W, b, mu, p, v, max_iterations, tolerance, relaxation, polish, scheme,
+                     np.empty(3 * n), np.empty(n // 2, dtype=np.int64))  # fmt: skip
+
+
+# One function of ~80 lines, on purpose: split into helpers (window end, polish
+# attempts) it measured about 35 % slower (numba/LLVM optimise it as one loop).
+@njit(cache=True)
+def pgs_solve(
+    W: np.ndarray,
+    b: np.ndarray,
+    mu: np.ndarray,
+    p: np.ndarray,
+    v: np.ndarray,
+    max_iterations: int,
+    tolerance: float,
+    relaxation: float,
+    polish: bool,
+    scheme: int,
+    scratch: np.ndarray,
+    modes: np.ndarray,
+) -> tuple[int, bool, bool, float, float, float, float, float, bool]:
+    """:func:`pgs_kernel` in the given scratch: ``scratch`` (>= 3 n floats), ``modes`` (>= m ints).
+
+    ``n = 2 m`` rows; nothing allocated unless the polish runs.
+    """
+    n = b.shape[0]
     m = n // 2
     for i in range(m):
         p[2 * i], p[2 * i + 1] = project_cone(p[2 * i], p[2 * i + 1], mu[i])
     iterations = 0
     converged = False
     polished = False
-    trial = np.empty(n)
-    trial_v = np.empty(n)
+    trial = scratch[:n]
+    trial_v = scratch[n : 2 * n]
     omega = relaxation
-    window_start = p.copy()
+    window_start = scratch[2 * n : 3 * n]
+    window_start[:] = p
     path = 0.0
     while iterations < max_iterations:
         iterations += 1
@@ -476,8 +502,7 @@ def pgs_kernel(
             if converged:
                 break
     velocity(W, b, p, v)
-    modes = np.empty(m, dtype=np.int64)
-    residual = natural_map(W, mu, p, v, modes)
+    residual = natural_map(W, mu, p, v, modes[:m])
     for rule in range(2):
         if not polish or converged or n == 0:
             break

@@ -32,8 +32,15 @@ from twistwalk.sim._kernels.linalg import (
     cholesky,
     forward_substitute_columns,
 )
-from twistwalk.sim._kernels.modes import MODE_REL, NONE, SEPARATE, classify, mode_warm_start
-from twistwalk.sim._kernels.pgs import pgs_kernel
+from twistwalk.sim._kernels.modes import (
+    MODE_REL,
+    NONE,
+    SEPARATE,
+    classify,
+    mode_warm_start_into,
+    warm_start_size,
+)
+from twistwalk.sim._kernels.pgs import pgs_solve
 from twistwalk.sim.events import fall_code
 
 __all__ = [
@@ -50,6 +57,7 @@ __all__ = [
     "observe_state",
     "problem_size",
     "problem_views",
+    "scratch_sizes",
     "record_step",
     "solve_contacts",
     "step",
@@ -85,6 +93,16 @@ _NCAND = int(SolverStat.CANDIDATES)
 def problem_size(m: int) -> int:
     """Length of :attr:`SimData.work` for ``m`` contacts."""
     return NV * 2 * m + 4 * m * m + 3 * 2 * m + m
+
+
+def scratch_sizes(m: int) -> tuple[int, int]:
+    """Lengths of :attr:`SimData.scratch` and ``scratch_i`` for ``m`` contacts.
+
+    The PGS's (:func:`~twistwalk.sim._kernels.pgs.pgs_solve`: ``3 n`` floats and ``m``
+    integers for ``n = 2 m`` rows) followed by the mode warm start's
+    (:func:`~twistwalk.sim._kernels.modes.mode_warm_start_into`).
+    """
+    return 6 * m + warm_start_size(m), 5 * m
 
 
 @njit(cache=True, error_model="numpy")
@@ -274,17 +292,21 @@ def solve_contacts(
         cap = model.pgs_max_iterations
         tol = model.pgs_tolerance
         relax = model.pgs_relaxation
+        sf, si = d.scratch, d.scratch_i
+        m = d.mode.shape[0]
         predicted = False
         if model.pgs_mode_warm_start:
-            predicted = mode_warm_start(W, c, muc, p, d.mode, d.candidates, kc)
+            predicted = mode_warm_start_into(W, c, muc, p, d.mode, d.candidates, kc, si[m:],
+                                             sf[6 * m :])  # fmt: skip
         if predicted:
-            out = pgs_kernel(W, c, muc, p, u, 1, tol, relax, False)
+            out = pgs_solve(W, c, muc, p, u, 1, tol, relax, False, 2, sf, si)
             iterations = out[0]
             if not out[1] and iterations < cap:
-                out = pgs_kernel(W, c, muc, p, u, cap - iterations, tol, relax, model.pgs_polish)
+                out = pgs_solve(W, c, muc, p, u, cap - iterations, tol, relax, model.pgs_polish,
+                                2, sf, si)  # fmt: skip
                 iterations += out[0]
         else:
-            out = pgs_kernel(W, c, muc, p, u, cap, tol, relax, model.pgs_polish)
+            out = pgs_solve(W, c, muc, p, u, cap, tol, relax, model.pgs_polish, 2, sf, si)
             iterations = out[0]
         st[_ITER] = iterations
         st[_CONV] = 1.0 if out[1] else 0.0
