@@ -670,10 +670,17 @@ class _Run:
         raise SimulationError(f"at step {k} (t = {t:.6g} s): {text}", k, t)
 
     def result(self) -> SimResult:
-        """Assemble the :class:`SimResult` of the ``n_done`` steps simulated."""
+        """Assemble the :class:`SimResult` of the ``n_done`` steps simulated.
+
+        The records of a run that took all its steps are the result's arrays as they are
+        (views of the run's buffer, which nothing writes any more); a shorter run's are
+        copied (so that its result does not hold the whole buffer).
+        """
         n, tr, sim = self.n_done, self.trace, self.sim
+        whole = n == self.n_steps
+        take = _as_is if whole else np.copy
         st = tr.stats[:n]
-        modes = tr.mode[:n].copy()
+        modes = take(tr.mode[:n])
         opts = sim.options
         metadata = {
             **opts.to_metadata(),
@@ -688,11 +695,11 @@ class _Run:
         return SimResult(
             dt_s=sim.dt_s,
             time_s=self.t0_s + sim.dt_s * np.arange(n + 1),
-            q9=tr.q9[: n + 1].copy(),
-            v9=tr.v9[: n + 1].copy(),
-            torque_Nm=tr.torque[:n].copy(),
+            q9=take(tr.q9[: n + 1]),
+            v9=take(tr.v9[: n + 1]),
+            torque_Nm=take(tr.torque[:n]),
             contact_frames=sim.contact_frames,
-            contact_impulse_Ns=tr.impulse[:n].copy(),
+            contact_impulse_Ns=take(tr.impulse[:n]),
             contact_active=modes >= STICK,
             contact_mode=modes,
             contact_candidates=st[:, SolverStat.CANDIDATES].astype(np.int64),
@@ -703,18 +710,22 @@ class _Run:
             cone_residual=st[:, SolverStat.CONE].copy(),
             penetration_residual=st[:, SolverStat.PENETRATION].copy(),
             external_force_frames=tuple(force.frame for force in self.ext),
-            external_force_N=self.ext_rec[:n].copy(),
-            corner_position_m=tr.corner_position[: n + 1].copy(),
-            corner_velocity_m_s=tr.corner_velocity[: n + 1].copy(),
-            kinetic_energy_J=tr.kinetic_energy[: n + 1].copy(),
-            potential_energy_J=tr.potential_energy[: n + 1].copy(),
-            foot_slip_m=tr.foot_slip[: n + 1].copy(),
+            external_force_N=take(self.ext_rec[:n]),
+            corner_position_m=take(tr.corner_position[: n + 1]),
+            corner_velocity_m_s=take(tr.corner_velocity[: n + 1]),
+            kinetic_energy_J=take(tr.kinetic_energy[: n + 1]),
+            potential_energy_J=take(tr.potential_energy[: n + 1]),
+            foot_slip_m=take(tr.foot_slip[: n + 1]),
             ground_height_m=sim.ground_height_m,
             fell=self.fell,
             fall_reason=self.fall_reason,
             fall_time_s=self.fall_time,
             metadata=metadata,
         )
+
+
+def _as_is(a: np.ndarray) -> np.ndarray:
+    return a
 
 
 _F8 = np.dtype(np.float64)
