@@ -18,9 +18,12 @@ forces ten more. As the controller's records
 * the records (:class:`SimTrace` and the applied external forces) in a float
   buffer and the int8 contact modes (:func:`new_packed_trace`).
 
-:func:`step_packed` rebuilds the records inside compiled code (where that costs
-nothing) and takes one step of the per-step path: the external forces, the step,
-and ``M``, ``C v + g`` at the new state for the next call of the controller.
+:func:`step_packed` rebuilds the records inside compiled code and takes one step of
+the per-step path: the external forces, the step, and ``M``, ``C v + g`` at the new
+state for the next call of the controller. The rebuilt records are *borrowed* views
+(:func:`_borrow`: no reference count, no bounds check; a test checks that they are
+the Python side's views): numba's slices would count references at every view and at
+every field read of the records, which cost as much as the rest of the step.
 """
 
 from __future__ import annotations
