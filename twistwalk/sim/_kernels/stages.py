@@ -244,6 +244,39 @@ def find_candidates(model: SimModel, d: SimData) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _gram(Y: np.ndarray, W: np.ndarray, nr: int, n: int) -> None:
+    """``W = Y^T Y`` (the first ``nr`` columns, ``n`` rows), both triangles.
+
+    Each entry is the sum over ``j = 0 .. n-1`` in that order; four entries of a row
+    at a time (independent sums, so the processor overlaps them: the same bits).
+    """
+    for r in range(nr):
+        r2 = r
+        while r2 + 4 <= nr:
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            s3 = 0.0
+            for j in range(n):
+                y = Y[j, r]
+                s0 += y * Y[j, r2]
+                s1 += y * Y[j, r2 + 1]
+                s2 += y * Y[j, r2 + 2]
+                s3 += y * Y[j, r2 + 3]
+            W[r, r2] = W[r2, r] = s0
+            W[r, r2 + 1] = W[r2 + 1, r] = s1
+            W[r, r2 + 2] = W[r2 + 2, r] = s2
+            W[r, r2 + 3] = W[r2 + 3, r] = s3
+            r2 += 4
+        while r2 < nr:
+            s = 0.0
+            for j in range(n):
+                s += Y[j, r] * Y[j, r2]
+            W[r, r2] = W[r2, r] = s
+            r2 += 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def delassus(
     model: SimModel, d: SimData, kc: int, Y: np.ndarray, W: np.ndarray, c: np.ndarray,
     p: np.ndarray, muc: np.ndarray,
@@ -259,13 +292,7 @@ def delassus(
         for j in range(n):
             Y[j, r] = jac[jrow, j]
     forward_substitute_columns(d.chol_L, d.chol_inv_diag, Y)
-    for r in range(nr):
-        for r2 in range(r, nr):
-            s = 0.0
-            for j in range(n):
-                s += Y[j, r] * Y[j, r2]
-            W[r, r2] = s
-            W[r2, r] = s
+    _gram(Y, W, nr, n)
     beta = model.gap_correction
     for a in range(kc):
         i = cand[a]
