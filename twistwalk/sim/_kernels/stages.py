@@ -432,7 +432,7 @@ def record_step(d: SimData, trace: SimTrace, row: int) -> int:
 # ---------------------------------------------------------------- stage sequences
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def observe_state(model: SimModel, d: SimData, trace: SimTrace, row: int) -> tuple[int, int, float]:
     """Record and check the state only: ``(status, fall code, value)``."""
     code, value = observe(model, d, trace, row)
@@ -469,7 +469,7 @@ def conclude(model: SimModel, d: SimData, trace: SimTrace, kc: int, row: int) ->
     return record_step(d, trace, row)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def step(
     model: SimModel, d: SimData, trace: SimTrace, torque: np.ndarray, row: int
 ) -> tuple[int, int, float]:
@@ -488,7 +488,7 @@ def step(
     return record_step(d, trace, row), 0, 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def advance(model: SimModel, d: SimData, trace: SimTrace, torque: np.ndarray, row: int) -> int:
     """:func:`step` after :func:`observe_state` found no fall: the same stages, the same operations.
 
