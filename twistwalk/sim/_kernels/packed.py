@@ -151,13 +151,13 @@ def _ia2(ibuf: np.ndarray, k: int, rows: int, cols: int) -> np.ndarray:
     return _borrow(ibuf, ibuf[2 + 2 * (ibuf[0] + k)], (rows, cols))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _shapes(mi: np.ndarray) -> tuple[int, int, int]:
     o = 2 + 2 * (mi[0] + mi[1])
     return mi[o], mi[o + 1], mi[o + 2]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def unpack_constants(mf: np.ndarray, mi: np.ndarray):
     """``(SimModel, PlanarChain, ext_w, ext_F)`` of the buffers of :func:`pack_constants`.
 
@@ -224,7 +224,7 @@ def new_packed_data(m: int) -> tuple[SimData, np.ndarray, np.ndarray]:
     return SimData(**views, **ints), df, di
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def unpack_data(df: np.ndarray, di: np.ndarray, m: int) -> SimData:
     """Rebuild the :class:`SimData` of the buffers of :func:`new_packed_data` (same field order).
 
@@ -307,7 +307,7 @@ def new_packed_trace(
     return SimTrace(**views, mode=tm), ext, tf, tm
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def unpack_trace(tf: np.ndarray, tm: np.ndarray, m: int, nf: int, n: int):
     """``(SimTrace, external forces)`` of the buffers of :func:`new_packed_trace`.
 
