@@ -32,8 +32,15 @@ from twistwalk.sim._kernels.linalg import (
     cholesky,
     forward_substitute_columns,
 )
-from twistwalk.sim._kernels.modes import MODE_REL, NONE, SEPARATE, classify, mode_warm_start
-from twistwalk.sim._kernels.pgs import pgs_kernel
+from twistwalk.sim._kernels.modes import (
+    MODE_REL,
+    NONE,
+    SEPARATE,
+    classify,
+    mode_warm_start_into,
+    warm_start_size,
+)
+from twistwalk.sim._kernels.pgs import pgs_solve
 from twistwalk.sim.events import fall_code
 
 __all__ = [
@@ -50,6 +57,7 @@ __all__ = [
     "observe_state",
     "problem_size",
     "problem_views",
+    "scratch_sizes",
     "record_step",
     "solve_contacts",
     "step",
@@ -85,6 +93,16 @@ _NCAND = int(SolverStat.CANDIDATES)
 def problem_size(m: int) -> int:
     """Length of :attr:`SimData.work` for ``m`` contacts."""
     return NV * 2 * m + 4 * m * m + 3 * 2 * m + m
+
+
+def scratch_sizes(m: int) -> tuple[int, int]:
+    """Lengths of :attr:`SimData.scratch` and ``scratch_i`` for ``m`` contacts.
+
+    The PGS's (:func:`~twistwalk.sim._kernels.pgs.pgs_solve`: ``3 n`` floats and ``m``
+    integers for ``n = 2 m`` rows) followed by the mode warm start's
+    (:func:`~twistwalk.sim._kernels.modes.mode_warm_start_into`).
+    """
+    return 6 * m + warm_start_size(m), 5 * m
 
 
 @njit(cache=True, error_model="numpy")
@@ -226,6 +244,39 @@ def find_candidates(model: SimModel, d: SimData) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _gram(Y: np.ndarray, W: np.ndarray, nr: int, n: int) -> None:
+    """``W = Y^T Y`` (the first ``nr`` columns, ``n`` rows), both triangles.
+
+    Each entry is the sum over ``j = 0 .. n-1`` in that order; four entries of a row
+    at a time (independent sums, so the processor overlaps them: the same bits).
+    """
+    for r in range(nr):
+        r2 = r
+        while r2 + 4 <= nr:
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            s3 = 0.0
+            for j in range(n):
+                y = Y[j, r]
+                s0 += y * Y[j, r2]
+                s1 += y * Y[j, r2 + 1]
+                s2 += y * Y[j, r2 + 2]
+                s3 += y * Y[j, r2 + 3]
+            W[r, r2] = W[r2, r] = s0
+            W[r, r2 + 1] = W[r2 + 1, r] = s1
+            W[r, r2 + 2] = W[r2 + 2, r] = s2
+            W[r, r2 + 3] = W[r2 + 3, r] = s3
+            r2 += 4
+        while r2 < nr:
+            s = 0.0
+            for j in range(n):
+                s += Y[j, r] * Y[j, r2]
+            W[r, r2] = W[r2, r] = s
+            r2 += 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def delassus(
     model: SimModel, d: SimData, kc: int, Y: np.ndarray, W: np.ndarray, c: np.ndarray,
     p: np.ndarray, muc: np.ndarray,
@@ -241,13 +292,7 @@ def delassus(
         for j in range(n):
             Y[j, r] = jac[jrow, j]
     forward_substitute_columns(d.chol_L, d.chol_inv_diag, Y)
-    for r in range(nr):
-        for r2 in range(r, nr):
-            s = 0.0
-            for j in range(n):
-                s += Y[j, r] * Y[j, r2]
-            W[r, r2] = s
-            W[r2, r] = s
+    _gram(Y, W, nr, n)
     beta = model.gap_correction
     for a in range(kc):
         i = cand[a]
@@ -274,17 +319,21 @@ def solve_contacts(
         cap = model.pgs_max_iterations
         tol = model.pgs_tolerance
         relax = model.pgs_relaxation
+        sf, si = d.scratch, d.scratch_i
+        m = d.mode.shape[0]
         predicted = False
         if model.pgs_mode_warm_start:
-            predicted = mode_warm_start(W, c, muc, p, d.mode, d.candidates, kc)
+            predicted = mode_warm_start_into(W, c, muc, p, d.mode, d.candidates, kc, si[m:],
+                                             sf[6 * m :])  # fmt: skip
         if predicted:
-            out = pgs_kernel(W, c, muc, p, u, 1, tol, relax, False)
+            out = pgs_solve(W, c, muc, p, u, 1, tol, relax, False, 2, sf, si)
             iterations = out[0]
             if not out[1] and iterations < cap:
-                out = pgs_kernel(W, c, muc, p, u, cap - iterations, tol, relax, model.pgs_polish)
+                out = pgs_solve(W, c, muc, p, u, cap - iterations, tol, relax, model.pgs_polish,
+                                2, sf, si)  # fmt: skip
                 iterations += out[0]
         else:
-            out = pgs_kernel(W, c, muc, p, u, cap, tol, relax, model.pgs_polish)
+            out = pgs_solve(W, c, muc, p, u, cap, tol, relax, model.pgs_polish, 2, sf, si)
             iterations = out[0]
         st[_ITER] = iterations
         st[_CONV] = 1.0 if out[1] else 0.0
@@ -383,7 +432,7 @@ def record_step(d: SimData, trace: SimTrace, row: int) -> int:
 # ---------------------------------------------------------------- stage sequences
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def observe_state(model: SimModel, d: SimData, trace: SimTrace, row: int) -> tuple[int, int, float]:
     """Record and check the state only: ``(status, fall code, value)``."""
     code, value = observe(model, d, trace, row)
@@ -420,7 +469,7 @@ def conclude(model: SimModel, d: SimData, trace: SimTrace, kc: int, row: int) ->
     return record_step(d, trace, row)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def step(
     model: SimModel, d: SimData, trace: SimTrace, torque: np.ndarray, row: int
 ) -> tuple[int, int, float]:
@@ -439,7 +488,7 @@ def step(
     return record_step(d, trace, row), 0, 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def advance(model: SimModel, d: SimData, trace: SimTrace, torque: np.ndarray, row: int) -> int:
     """:func:`step` after :func:`observe_state` found no fall: the same stages, the same operations.
 
