@@ -106,6 +106,7 @@ KERNEL_SOURCES: tuple[str, ...] = (
     "model/urdf.py",
     "robots/declarations.py",
     "robots/description.py",
+    "robots/registry.py",
     "sim/_kernels/__init__.py",
     "sim/_kernels/closed_loop.py",
     "sim/_kernels/kinematics.py",

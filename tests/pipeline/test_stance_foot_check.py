@@ -7,6 +7,7 @@ import numpy as np
 
 from twistwalk.model.conventions import CONTACT_FRAMES
 from twistwalk.pipeline.scenario import STANCE_FOOT_TIP_RAD, _StanceFootCheck
+from twistwalk.robots import get_robot
 
 
 def _contact(pitch_rad, side="left"):
@@ -19,7 +20,8 @@ def _contact(pitch_rad, side="left"):
 
 
 def _check(impact_phase=False):
-    ctl = SimpleNamespace(stance="left", in_impact_phase=impact_phase, steps=2)
+    biped = SimpleNamespace(robot=get_robot("biped7"))  # the feet's frames, from the description
+    ctl = SimpleNamespace(stance="left", in_impact_phase=impact_phase, steps=2, biped=biped)
     return _StanceFootCheck(ctl)
 
 

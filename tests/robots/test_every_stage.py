@@ -2,8 +2,9 @@
 
 For each robot: ``optimize`` (the gait, verified), ``tune`` (the rules and the
 certificate for its N), ``simulate`` (a short pushed walk from the optimised gait,
-with its verdict), ``campaign`` (one one-step run on Dask, stored and reported; RABBIT's
-walks the optimised gait) and ``atlas`` (one cell at a coarse discretisation, verified).
+with its verdict) and ``view`` (that run's HTML page), ``campaign`` (one one-step run
+on Dask, stored and reported; RABBIT's walks the optimised gait) and ``atlas`` (one
+cell at a coarse discretisation, verified).
 What serves only biped7 (the foot's authority, biped7's campaign kinds other than the
 push map) refuses ``--robot rabbit`` in one line (``test_cli_robot.py``,
 ``tests/campaign/test_rabbit.py``).
@@ -111,6 +112,13 @@ def test_simulate_walks_the_optimised_gait(name, gaits, tmp_path, monkeypatch):
         assert summary["verdict"]["ok"] and summary["engine"] == "hybrid"
         assert len(summary["poincare"]) == 1
         assert {p.name for p in out.iterdir()} >= {"phase_portrait.png", "outputs.png"}
+    # view: the run's animated scene, written as a self-contained HTML page
+    page = tmp_path / "walk.html"
+    code, text = _run(["view", "--robot", name, str(out), "--html", str(page)])
+    assert code == ExitCode.OK, text[-2000:]
+    html = page.read_text()
+    assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:2000].lower()
+    assert len(html) > 10_000  # the scene and its animation, not an empty page
     code, _ = _run([*argv, "--out", str(out)])
     assert code == ExitCode.FAILURE  # an existing run is kept, not overwritten
 

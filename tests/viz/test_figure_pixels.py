@@ -182,3 +182,23 @@ if __name__ == "__main__" and sys.argv[1:] == ["--write"]:
     DATA.mkdir(parents=True, exist_ok=True)
     for p in draw_all(DATA):
         print(p)
+
+
+def _parser_is_forgotten() -> bool:
+    from twistwalk.viz.plots import _canvas_class
+
+    return _canvas_class()._parser is None
+
+
+def test_a_forked_worker_does_not_inherit_the_shared_mathtext_parser():
+    """The parser's fonts read their files through descriptors a fork would share."""
+    import multiprocessing as mp
+
+    from twistwalk.viz.plots import _canvas_class, _plt
+
+    fig, ax = _plt().subplots()
+    ax.set_xlabel("$q_1$")
+    fig.canvas.draw()  # this process's renderer: the shared parser is set
+    assert _canvas_class()._parser is not None
+    with mp.get_context("fork").Pool(1) as pool:
+        assert pool.apply(_parser_is_forgotten)

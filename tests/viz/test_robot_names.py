@@ -21,8 +21,10 @@ def _renamed():
     )  # fmt: skip
     joints = tuple(j for leg in legs for j in leg.joints)
     stance = tuple(f"c{i}" for i in range(6))
+    renamed = dict(zip(BIPED7.stance_coordinates, stance, strict=True))
+    pitch = tuple(renamed[c] for c in BIPED7.root_pitch_sum)
     return dataclasses.replace(BIPED7, joints=joints, actuated=joints, legs=legs,
-                               stance_coordinates=stance)  # fmt: skip
+                               stance_coordinates=stance, root_pitch_sum=pitch)  # fmt: skip
 
 
 def test_the_biped_keeps_the_papers_names_and_order():

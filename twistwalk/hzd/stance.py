@@ -88,8 +88,9 @@ class StanceTerms:
 #: Compiled functions of this process, by name and expression graph (a new StanceModel of
 #: the same robot reuses them; each _Buffered keeps its own buffers).
 _JIT_FUNCTIONS: dict[str, ca.Function] = {}
-#: gcc's flags for the compiled functions.
-_CFLAGS = ("-O2", "-fPIC", "-shared")
+#: gcc's flags for the compiled functions (no contraction into fused multiply-adds, so that
+#: the rounding does not depend on the instructions of the machine's architecture).
+_CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 
 
 def _cache_dir() -> str | None:

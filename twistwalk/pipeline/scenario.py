@@ -33,13 +33,11 @@ from twistwalk.control.walking import (
     DEFAULT_LANDING_PITCH_MAX_RAD,
     LAWS,
     ControllerLog,
-    WalkingController,
 )
 from twistwalk.errors import ParameterError
 from twistwalk.featured import FEATURED
 from twistwalk.gaitopt.reference import Reference, load_default_reference
 from twistwalk.model.biped import Biped
-from twistwalk.model.feet import foot_pitch_from_corners
 from twistwalk.pipeline.analysis import StepReport, step_reports
 from twistwalk.pipeline.authority import (
     AUTHORITY_GAINS_JOINTS,
@@ -70,6 +68,8 @@ from twistwalk.pipeline.simulation import (
 )
 from twistwalk.pipeline.simulation import _cut_record as _cut_record
 from twistwalk.pipeline.simulation import _cut_sim as _cut_sim
+from twistwalk.pipeline.stance_check import STANCE_FOOT_TIP_RAD as STANCE_FOOT_TIP_RAD
+from twistwalk.pipeline.stance_check import _StanceFootCheck
 from twistwalk.sim.events import FallDetector
 from twistwalk.sim.parasitic import ParasiticLoop, ParasiticOptions, delay_steps
 from twistwalk.sim.result import SimResult
@@ -762,51 +762,6 @@ def _initial_error_least_time(
         return None
     e1_0 = options.initial_error_rad * np.asarray(direction, dtype=float)
     return initial_error_least_time_s(e1_0, auth["authority"]["per_joint_rad_s2"])
-
-
-#: The stance foot counts as tipped over (a fall) past this pitch (rad), outside the
-#: landing's resolution; the simulator's own detector checks 0.5 rad for any foot.
-STANCE_FOOT_TIP_RAD = 0.2
-
-
-class _StanceFootCheck:
-    """Fall check that knows the stance foot: it ends the run when that foot tips.
-
-    It reads neither ``q9`` nor ``v9``: an engine may pass read-only views
-    (``state_views_ok``) instead of copies. ``stance_foot_tip_rad`` (with ``ctl``)
-    tells the own engine's compiled loop that this is the standard check, which it
-    evaluates in compiled code up to the threshold's neighbourhood and then leaves to
-    this object (the same verdict and message).
-    """
-
-    state_views_ok = True
-    stance_foot_tip_rad = STANCE_FOOT_TIP_RAD
-
-    def __init__(self, controller: WalkingController) -> None:
-        self.ctl = controller
-        self._frames: tuple[str, ...] | None = None
-        self._corners: dict[str, tuple[int, int]] = {}
-        self._pitch = foot_pitch_from_corners.py_func  # plain floats: no dispatch (every step)
-
-    def __call__(self, t_s: float, q9: np.ndarray, v9: np.ndarray, contact: Any) -> str | None:
-        ctl = self.ctl
-        side = ctl.stance
-        frames = contact.frames
-        if frames is not self._frames:  # new frames: their heel and toe rows, found anew
-            self._frames, self._corners = frames, {}
-        corners = self._corners.get(side)
-        if corners is None:  # the stance foot's heel and toe rows, found once
-            corners = (frames.index(f"{side}_heel"), frames.index(f"{side}_toe"))
-            self._corners[side] = corners
-        heel, toe = corners
-        xz = contact.position_m.item
-        pitch = self._pitch(xz(heel, 0), xz(heel, 1), xz(toe, 0), xz(toe, 1))
-        if abs(pitch) > STANCE_FOOT_TIP_RAD and not ctl.in_impact_phase:
-            return (
-                f"stance_foot_tipped: the {side} stance foot is pitched {pitch:.3f} rad "
-                f"(> {STANCE_FOOT_TIP_RAD} rad) in step {ctl.steps + 1}"
-            )
-        return None
 
 
 def with_options(options: ScenarioOptions, **changes: Any) -> ScenarioOptions:

@@ -114,6 +114,14 @@ def _canvas_class() -> type:
                 renderer.mathtext_parser = _Canvas._parser
                 return renderer
 
+        def _forget_parser() -> None:  # a forked child opens its fonts anew
+            _Canvas._parser = None
+
+        # The parser holds FreeType faces that read their font files through file
+        # descriptors: a forked child (a figure worker) sharing them with its parent and
+        # siblings would read glyphs at each other's offsets ("invalid outline"), the
+        # reason matplotlib clears its own font cache in a child (font_manager).
+        os.register_at_fork(after_in_child=_forget_parser)
         _CANVAS.append(_Canvas)
     return _CANVAS[0]
 
