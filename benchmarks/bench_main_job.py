@@ -9,11 +9,14 @@ Printed, best of ``--repeats``:
 * the peer of the same repeat: the two simulations alone (``wall_time_s`` of both runs'
   ``summary.json``: ``Simulator.run`` only) and what is left for the rest (imports,
   tuning, authority, records, run.npz, figures);
-* the same command with ``--no-figures`` (``--no-figures-too``): what the figures add.
+* the same command with ``--no-figures`` (``--no-figures-too``): what the figures add;
+* with ``--against TREE``: the same command from another source tree (``PYTHONPATH=TREE``,
+  e.g. a ``git worktree`` of the previous main), alternated with this one repeat by
+  repeat, so that both meet the same load.
 
 The load average is printed with it: on a shared machine the times are upper bounds.
 
-Run: python benchmarks/bench_main_job.py [--repeats 3] [--no-figures-too]
+Run: python benchmarks/bench_main_job.py [--repeats 3] [--no-figures-too] [--against TREE]
 """
 
 from __future__ import annotations
@@ -30,11 +33,13 @@ from pathlib import Path
 TARGET_S = 6.0
 
 
-def _main_job(out: Path, *extra: str) -> tuple[float, float]:
-    """Run the main job once: (process wall s, the two simulations' wall s)."""
+def _main_job(out: Path, *extra: str, tree: Path | None = None) -> tuple[float, float]:
+    """Run the main job once (from ``tree``'s sources if given): (process wall s, sims' s)."""
     cmd = [sys.executable, "-m", "twistwalk.cli", "simulate", "--out", str(out), *extra]
+    env = None if tree is None else {**os.environ, "PYTHONPATH": str(tree)}
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env,
+                          cwd=None if tree is None else tree)  # fmt: skip
     wall = time.perf_counter() - t0
     if done.returncode not in (0, 3):  # 3: the unprojected run falls, by design
         raise SystemExit(f"simulate failed ({done.returncode}):\n{done.stderr[-2000:]}")
@@ -53,17 +58,40 @@ def _best(repeats: int, tmp: Path, tag: str, *extra: str) -> tuple[float, float,
     return wall, sims, [w for w, _ in runs]
 
 
+def _against(repeats: int, tmp: Path, tree: Path) -> None:
+    """Alternate this tree's main job with ``tree``'s, repeat by repeat; print both."""
+    _main_job(tmp / "against-warm", tree=tree)
+    ours, theirs = [], []
+    for k in range(repeats):
+        ours.append(_main_job(tmp / f"ours{k}")[0])
+        theirs.append(_main_job(tmp / f"theirs{k}", tree=tree)[0])
+    for name, walls in (("this tree", ours), (str(tree), theirs)):
+        print(
+            f"  alternated, {name}: best {min(walls):.2f} s (every repeat: "
+            + ", ".join(f"{w:.2f}" for w in walls)
+            + ")"
+        )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--no-figures-too", action="store_true")
+    parser.add_argument("--against", type=Path, default=None, metavar="TREE",
+                        help="also run another source tree's main job, alternated")  # fmt: skip
     args = parser.parse_args()
+    if args.against is not None and not (args.against / "twistwalk" / "__init__.py").is_file():
+        raise SystemExit(
+            f"--against {args.against}: not a twistwalk source tree (no twistwalk/__init__.py)"
+        )
     with tempfile.TemporaryDirectory(prefix="tw-mainjob-") as tmp_dir:
         tmp = Path(tmp_dir)
         _main_job(tmp / "warm")  # the kernels on disk, the files in the page cache
         load = os.getloadavg()
         wall, sims, walls = _best(args.repeats, tmp, "run")
         plain = _best(args.repeats, tmp, "plain", "--no-figures") if args.no_figures_too else None
+        if args.against is not None:
+            _against(args.repeats, tmp, args.against.resolve())
     print(f"twistwalk simulate --out DIR (2 runs, 14 figures), best of {args.repeats}; "
           f"load average {load[0]:.2f} (2 cores shared: times are upper bounds)")  # fmt: skip
     print(
