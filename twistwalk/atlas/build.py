@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from twistwalk.atlas.grid import AtlasGrid, Cell, continuation_order
+from twistwalk.atlas.grid import AtlasGrid, Cell, continuation_order, nearest_solved
 from twistwalk.atlas.metrics import gait_metrics
 from twistwalk.errors import ParameterError, ReferenceFileError
 from twistwalk.gaitopt.initial_guess import InitialGuess
@@ -282,24 +282,9 @@ def _neighbour(
     grid: AtlasGrid, cell: Cell, index: dict, out: Path, refs: dict[str, Solved]
 ) -> Solved | None:
     """Return the solved 4-neighbour closest in (log v, log T), loaded from its file if needed."""
-    best: tuple[float, str] | None = None
-    n, m = grid.shape
-    for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-        i, j = cell.i + di, cell.j + dj
-        if not (0 <= i < n and 0 <= j < m):
-            continue
-        other = grid.cell(i, j)
-        e = index["cells"].get(other.name)
-        if e is None or e["status"] != "ok" or not (out / e["file"]).is_file():
-            continue
-        d = abs(np.log(other.options.speed_m_s / cell.options.speed_m_s)) + abs(
-            np.log(other.options.step_time_s / cell.options.step_time_s)
-        )
-        if best is None or d < best[0]:
-            best = (d, other.name)
-    if best is None:
+    name = nearest_solved(grid, cell, index, out, "step_time_s")
+    if name is None:
         return None
-    name = best[1]
     if name not in refs:
         e = index["cells"][name]
         ref = Reference.load(out / e["file"])

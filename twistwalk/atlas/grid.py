@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from twistwalk.errors import ParameterError
 from twistwalk.gaitopt.options import GaitOptions
@@ -166,6 +169,31 @@ def continuation_order(
     return order
 
 
+def nearest_solved(grid: Any, cell: Cell, index: dict, out: Path, second: str) -> str | None:
+    """Return the name of the solved 4-neighbour of ``cell`` nearest in (log v, log second).
+
+    ``second``: the cell options' second coordinate (``"step_time_s"`` for biped7's grid,
+    ``"step_length_m"`` for RABBIT's); a neighbour counts as solved when its index entry
+    is ``ok`` and its file is in ``out``. None when no neighbour is solved.
+    """
+    best: tuple[float, str] | None = None
+    n, m = grid.shape
+    for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        i, j = cell.i + di, cell.j + dj
+        if not (0 <= i < n and 0 <= j < m):
+            continue
+        other = grid.cell(i, j)
+        e = index["cells"].get(other.name)
+        if e is None or e["status"] != "ok" or not (out / e["file"]).is_file():
+            continue
+        d = abs(np.log(other.options.speed_m_s / cell.options.speed_m_s)) + abs(
+            np.log(getattr(other.options, second) / getattr(cell.options, second))
+        )
+        if best is None or d < best[0]:
+            best = (d, other.name)
+    return None if best is None else best[1]
+
+
 __all__ = [
     "AXES",
     "DEFAULT_SPEEDS",
@@ -173,5 +201,6 @@ __all__ = [
     "AtlasGrid",
     "Cell",
     "continuation_order",
+    "nearest_solved",
     "parse_values",
 ]

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from twistwalk.atlas.grid import AXES, Cell, continuation_order
+from twistwalk.atlas.grid import AXES, Cell, continuation_order, nearest_solved
 from twistwalk.errors import ParameterError, TwistwalkError
 from twistwalk.hzd.gait import HzdProblem
 
@@ -232,26 +232,12 @@ def _neighbour(grid: HzdAtlasGrid, cell: Cell, index: dict, out: Path, gaits: di
     """Return ``(name, gait)`` of the solved 4-neighbour nearest in (log v, log L), or None."""
     from twistwalk.hzd.design import HzdGait
 
-    best = None
-    n, m = grid.shape
-    for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-        i, j = cell.i + di, cell.j + dj
-        if not (0 <= i < n and 0 <= j < m):
-            continue
-        other = grid.cell(i, j)
-        e = index["cells"].get(other.name)
-        if e is None or e["status"] != "ok" or not (out / e["file"]).is_file():
-            continue
-        d = abs(np.log(other.options.speed_m_s / cell.options.speed_m_s)) + abs(
-            np.log(other.options.step_length_m / cell.options.step_length_m)
-        )
-        if best is None or d < best[0]:
-            best = (d, other.name, e["file"])
-    if best is None:
+    name = nearest_solved(grid, cell, index, out, "step_length_m")
+    if name is None:
         return None
-    if best[1] not in gaits:
-        gaits[best[1]] = HzdGait.load(out / best[2])
-    return best[1], gaits[best[1]]
+    if name not in gaits:
+        gaits[name] = HzdGait.load(out / index["cells"][name]["file"])
+    return name, gaits[name]
 
 
 def build_rabbit_atlas(
